@@ -97,26 +97,69 @@ astop_base_env() {
   export PYTHONDONTWRITEBYTECODE=1
 }
 
+# Interface packages of the field that src/ carries copies of (written field for field, so
+# their type hashes are upstream's). A copy is built only where no underlay (a native ROS
+# install, Crazyswarm2's workspace) provides the real package, which is then never shadowed.
+ASTOP_UPSTREAM_INTERFACES=(crazyflie_interfaces motion_capture_tracking_interfaces tf2_msgs)
+
+# Print the underlay prefix that provides package $1 (empty: none). Needs astop_base_env.
+astop_underlay_of() {
+  local prefix
+  local IFS=:
+  for prefix in ${AMENT_PREFIX_PATH:-}; do
+    case "$prefix" in "$WS"/install*) continue ;; esac
+    if [ -f "$prefix/share/ament_index/resource_index/packages/$1" ]; then
+      printf '%s\n' "$prefix"; return 0; fi
+  done
+}
+
 astop_build() {
-  local want have
+  local want have pkg underlay skip=() used=()
+  for pkg in "${ASTOP_UPSTREAM_INTERFACES[@]}"; do
+    underlay=$(astop_base_env; astop_underlay_of "$pkg")
+    if [ -n "$underlay" ]; then skip+=("$pkg"); used+=("$pkg: $underlay"); else
+      used+=("$pkg: src/$pkg"); fi
+  done
   want=$(cd "$ROOT" && astop_hash $(find src -name package.xml -o -name setup.py -o -name setup.cfg \
     -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -path '*/resource/*' | sort) \
     <(find src policies -path '*/graphs/*' -o -path '*/config/*' -o -name '*.json' | sort) \
-    <(cat "$VENV/.astop-lock"))
+    <(cat "$VENV/.astop-lock"; printf '%s\n' "${skip[@]}"))
   have=$(cat "$WS/install/.astop-build" 2>/dev/null || true)
   [ "$want" = "$have" ] && return 0
-  astop_log 'colcon build (astop_interfaces, astop_policy, astop_sim)'
+  for pkg in "${used[@]}"; do astop_log "interface package ${pkg/: / from }"; done
+  astop_log 'colcon build (the interface packages, astop_policy, astop_sim)'
   (
     astop_base_env
     cd "$WS"
+    # A copy built before an underlay appeared would shadow it: remove its build outputs.
+    for pkg in "${skip[@]}"; do rm -rf "$WS/build/$pkg" "$WS/install/$pkg"; done
+    # rosidl does not rebuild cleanly when interface files are removed (its Python extension
+    # keeps symbols of the removed types): rebuild such a package from scratch.
+    local dir files
+    for dir in "$ROOT"/src/*/; do
+      pkg=$(basename "$dir")
+      files=$(cd "$dir" && ls msg/*.msg srv/*.srv 2>/dev/null || true)
+      [ -n "$files" ] || continue
+      if [ -d "$WS/build/$pkg" ] && [ "$files" != "$(cat "$WS/build/$pkg/.astop-interfaces" 2>/dev/null)" ]; then
+        rm -rf "$WS/build/$pkg" "$WS/install/$pkg"; fi
+    done
     # The venv's Python runs colcon, so console scripts get the venv's shebang (with a native
     # ROS, /usr/bin/colcon would give them /usr/bin/python3, which cannot see the venv).
     "$VENV/bin/python" -m colcon build --symlink-install --base-paths "$ROOT/src" \
+      ${skip[@]:+--packages-ignore "${skip[@]}"} \
       --event-handlers console_cohesion- summary- status- \
       --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$WS/build.log" 2>&1 \
       || { tail -40 "$WS/build.log" >&2; astop_log "colcon build failed; full log: $WS/build.log"; exit 1; }
+    # --symlink-install leaves links to source files that were removed since: drop them.
+    find "$WS/install" "$WS/build" -xtype l -delete
+    for dir in "$ROOT"/src/*/; do
+      pkg=$(basename "$dir")
+      [ -d "$WS/build/$pkg" ] || continue
+      (cd "$dir" && ls msg/*.msg srv/*.srv 2>/dev/null || true) > "$WS/build/$pkg/.astop-interfaces"
+    done
   )
   echo "$want" > "$WS/install/.astop-build"
+  printf '%s\n' "${used[@]}" > "$WS/install/.astop-interfaces"
 }
 
 # A ros2 command for the PyPI-wheel setup, which has no ros2cli; never shadows a real one.

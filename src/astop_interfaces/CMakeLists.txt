@@ -9,17 +9,12 @@ find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Contact.msg"
-  "msg/Position.msg"
-  "msg/NamedPose.msg"
-  "msg/NamedPoseArray.msg"
   "msg/Decision.msg"
   "msg/Trial.msg"
   "msg/TrialResult.msg"
   "srv/ResetWorld.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
-
-install(DIRECTORY msg srv DESTINATION share/${PROJECT_NAME})
 
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

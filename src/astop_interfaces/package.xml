@@ -3,7 +3,7 @@
 <package format="3">
   <name>astop_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages and services of the ASTOP zero-shot coordination stack: setpoints, mocap poses, decisions, trials and results, with Crazyswarm2's field layout where a counterpart exists.</description>
+  <description>The ASTOP stack's own messages and services: decisions, trials, results, contacts and the simulator's world reset. Setpoints, poses and high-level commands use Crazyswarm2's and motion_capture_tracking's own types.</description>
   <maintainer email="astop@example.com">ASTOP developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -41,7 +41,7 @@ def test_summary_indexes_schemas_and_qos_metadata(mcap_file):
         assert channel.message_encoding == 'cdr'
         assert 'offered_qos_profiles' in channel.metadata
         topics[channel.topic] = summary.schemas[channel.schema_id].name
-    assert topics['/poses'] == 'astop_interfaces/msg/NamedPoseArray'
+    assert topics['/poses'] == 'motion_capture_tracking_interfaces/msg/NamedPoseArray'
     assert topics['/trial_result'] == 'astop_interfaces/msg/TrialResult'
     assert topics['/cf0/pose'] == 'geometry_msgs/msg/PoseStamped'
 

@@ -31,7 +31,7 @@ def test_info_lists_topics_counts_duration_and_the_trial(sample):
     info = bag_info(sample)
     topics = {t.name: t for t in info.topics}
     assert topics['/poses'].count == topics['/clock'].count == 500
-    assert topics['/poses'].msgtype == 'astop_interfaces/msg/NamedPoseArray'
+    assert topics['/poses'].msgtype == 'motion_capture_tracking_interfaces/msg/NamedPoseArray'
     assert topics['/poses'].offered_qos[0]['reliability'] == 'best_effort'
     assert info.message_count == sum(t.count for t in info.topics)
     assert info.storage == 'mcap'
@@ -42,7 +42,8 @@ def test_info_lists_topics_counts_duration_and_the_trial(sample):
     assert trial.result['outcomes'] == ['reached', 'reached']
     assert trial.stamp == pytest.approx(1.0)
     text = format_info(info)
-    assert 'Topic: /poses | Type: astop_interfaces/msg/NamedPoseArray | Count: 500' in text
+    assert ('Topic: /poses | Type: motion_capture_tracking_interfaces/msg/NamedPoseArray | '
+            'Count: 500') in text
     assert 'trial 4: 1.000-5.000 s' in text and 'graph fig3' in text
     assert '(sim time)' in text
 

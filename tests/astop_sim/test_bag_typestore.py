@@ -7,7 +7,8 @@ import pathlib
 from astop_sim.bag.errors import BagError
 from astop_sim.bag.qos import DRONE_TOPICS, TRIAL_TOPICS
 from astop_sim.bag.typestore import (ensure_type, find_msg_file, interface_msg_files,
-                                     make_typestore, message_class, rihs01, split_type)
+                                     INTERFACE_PACKAGES, make_typestore, message_class, rihs01,
+                                     split_type)
 import pytest
 
 
@@ -20,11 +21,15 @@ def _rosidl_hash(msgtype: str) -> str:
 
 def test_every_interface_message_is_registered_from_its_msg_file():
     store = make_typestore()
-    names = [f'astop_interfaces/msg/{p.stem}' for p in interface_msg_files()]
+    names = [f'{package}/msg/{p.stem}' for package in INTERFACE_PACKAGES
+             for p in interface_msg_files(package)]
     assert {'astop_interfaces/msg/Trial', 'astop_interfaces/msg/TrialResult',
-            'astop_interfaces/msg/NamedPoseArray'} <= set(names)
+            'crazyflie_interfaces/msg/Position', 'crazyflie_interfaces/msg/FullState',
+            'motion_capture_tracking_interfaces/msg/NamedPoseArray'} <= set(names)
+    assert 'astop_interfaces/msg/Position' not in names
     for name in names:
         assert name in store.fielddefs
+    assert 'tf2_msgs/msg/TFMessage' in store.fielddefs
     consts, _ = store.fielddefs['astop_interfaces/msg/TrialResult']
     assert ('OUTCOME_CRASHED', 'uint8', 1) in consts
 

@@ -4,8 +4,8 @@ import math
 import threading
 import time
 
-from astop_interfaces.msg import Position
-from astop_policy.rosutil import POSE_QOS, SETPOINT_QOS
+from astop_policy.rosutil import ROBOT_POSE_QOS, SETPOINT_QOS
+from crazyflie_interfaces.msg import Position
 from geometry_msgs.msg import PoseStamped
 import pytest
 import rclpy
@@ -23,7 +23,7 @@ class _Pilot:
         self.node = rclpy.create_node('pilot', context=self.context)
         self.pub = self.node.create_publisher(Position, '/cf0/cmd_position', SETPOINT_QOS)
         self.pose = None
-        self.node.create_subscription(PoseStamped, '/cf0/pose', self._on_pose, POSE_QOS)
+        self.node.create_subscription(PoseStamped, '/cf0/pose', self._on_pose, ROBOT_POSE_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)

@@ -17,14 +17,16 @@ from __future__ import annotations
 import math
 import sys
 
-from astop_interfaces.msg import Decision, Position, Trial
+from astop_interfaces.msg import Decision, Trial
 from astop_policy.core.errors import AstopError
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy, Policy
 from astop_policy.flight import FlightConfig, FlightPlan, ON_GOAL
 from astop_policy.rosutil import (declare_parameters, drone_topic, FRAME_ID, LATCHED_QOS,
-                                  node_main, Param, POSE_QOS, SETPOINT_QOS, TRIAL_TOPIC)
+                                  node_main, Param, ROBOT_POSE_QOS, SETPOINT_QOS,
+                                  TRIAL_TOPIC)
+from crazyflie_interfaces.msg import Position
 from geometry_msgs.msg import Point, PoseStamped
 from rclpy.node import Node
 
@@ -84,7 +86,7 @@ class DroneNode(Node):
                                                LATCHED_QOS)
         self.create_subscription(Trial, TRIAL_TOPIC, self.on_trial, LATCHED_QOS)
         self.create_subscription(PoseStamped, drone_topic(self.drone, 'pose'), self.on_pose,
-                                 POSE_QOS)
+                                 ROBOT_POSE_QOS)
         self.position: tuple[float, float, float] | None = None
         self.plan: FlightPlan | None = None
         self.trial_id: int | None = None

@@ -56,8 +56,13 @@ RESULT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 #: Setpoint streams, as Crazyswarm2's cmd_position (reliable, volatile).
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-#: Motion-capture poses: sensor-data QoS (best effort, depth 5), as Crazyswarm2's /poses.
+#: Motion-capture poses on /poses: sensor-data QoS (best effort, depth 5), as
+#: motion_capture_tracking publishes them.
 POSE_QOS = qos_profile_sensor_data
+#: A robot's own pose on /<name>/pose: reliable, volatile, depth 10, as Crazyswarm2's server
+#: publishes it and crazyflie_py subscribes.
+ROBOT_POSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Subscriptions to poses that must not drop frames when the publisher bursts (the referee):
 #: best effort like the publisher, with a queue deep enough for a second of frames.
 POSE_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,

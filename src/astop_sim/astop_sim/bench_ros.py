@@ -54,8 +54,9 @@ def _world_rtf(n: int, window: float, domain: int, log_dir: pathlib.Path) -> tup
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from astop_interfaces.msg import NamedPoseArray, Position
     from astop_policy.core.graph import load_graph
+    from crazyflie_interfaces.msg import Position
+    from motion_capture_tracking_interfaces.msg import NamedPoseArray
     from astop_policy.rosutil import POSE_QOS, SETPOINT_QOS
     from astop_sim.processes import ProcessGroup, executable, ros_args
 

@@ -23,7 +23,7 @@ import sys
 import time
 from typing import Any
 
-from astop_interfaces.msg import Contact, Decision, NamedPoseArray, Trial, TrialResult
+from astop_interfaces.msg import Contact, Decision, Trial, TrialResult
 from astop_interfaces.srv import ResetWorld
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.game import LocationGame
@@ -33,6 +33,7 @@ from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topi
                                   POSES_TOPIC, RESET_SERVICE, RESULT_QOS, TRIAL_RESULT_TOPIC,
                                   TRIAL_TOPIC)
 from astop_sim.referee_core import OUTCOMES, RefereeConfig, TrialScore, TrialScorer
+from motion_capture_tracking_interfaces.msg import NamedPoseArray
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType

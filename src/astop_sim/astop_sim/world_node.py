@@ -4,11 +4,11 @@
 It steps the physics core (:mod:`astop_sim.physics`) at the physics rate, feeds each drone's
 latest valid setpoint to its simulated onboard controller, and publishes, at the pose rate of
 sim time: ``/clock`` (rosgraph_msgs/Clock, so every node runs on sim time), ``/poses``
-(astop_interfaces/NamedPoseArray, sensor-data QoS, the motion-capture stream, with optional
-noise) and every ``/<drone>/pose`` (geometry_msgs/PoseStamped). Drone-drone contacts that
-begin are published on ``/contacts``; the graph, the drones and their flown paths on
-``/markers`` (visualization_msgs/MarkerArray). ``/reset_world`` puts drones back on their
-starts.
+(motion_capture_tracking_interfaces/NamedPoseArray, sensor-data QoS, the motion-capture
+stream, with optional noise) and every ``/<drone>/pose`` (geometry_msgs/PoseStamped).
+Drone-drone contacts that begin are published on ``/contacts``; the graph, the drones and
+their flown paths on ``/markers`` (visualization_msgs/MarkerArray). ``/reset_world`` puts
+drones back on their starts.
 
 Bad setpoints (NaN, infinite, outside the geofence) are rejected with a warning; the drone
 keeps its last valid setpoint. Unknown or duplicate drone names, start nodes that are not
@@ -24,19 +24,22 @@ import threading
 import time
 from typing import Any
 
-from astop_interfaces.msg import Contact, NamedPose, NamedPoseArray, Position
+from astop_interfaces.msg import Contact
 from astop_interfaces.srv import ResetWorld
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.graph import Graph, load_graph
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARKERS_TOPIC,
                                   drone_topic, EVENT_QOS, FRAME_ID, is_shutdown_race,
                                   LATCHED_QOS, MARKERS_TOPIC, node_main, Param, POSE_QOS,
-                                  POSES_TOPIC, RCLError, RESET_SERVICE, SETPOINT_QOS)
+                                  POSES_TOPIC, RCLError, RESET_SERVICE, ROBOT_POSE_QOS,
+                                  SETPOINT_QOS)
 from astop_sim.physics.errors import PhysicsError
 from astop_sim.physics.geofence import check_setpoint, Geofence
 from astop_sim.physics.world import DroneSpec, EdgeMarker, LocationMarker, World, WorldConfig
 from builtin_interfaces.msg import Time
+from crazyflie_interfaces.msg import Position
 from geometry_msgs.msg import Point, PoseStamped
+from motion_capture_tracking_interfaces.msg import NamedPose, NamedPoseArray
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -156,7 +159,8 @@ class WorldNode(Node):
 
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.poses_pub = self.create_publisher(NamedPoseArray, POSES_TOPIC, POSE_QOS)
-        self.pose_pubs = [self.create_publisher(PoseStamped, drone_topic(n, 'pose'), POSE_QOS)
+        self.pose_pubs = [self.create_publisher(PoseStamped, drone_topic(n, 'pose'),
+                                                ROBOT_POSE_QOS)
                           for n in self.names]
         self.contact_pub = self.create_publisher(Contact, CONTACTS_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED_QOS)

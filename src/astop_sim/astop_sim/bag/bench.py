@@ -207,11 +207,12 @@ def publisher_main(argv: list[str] | None = None) -> int:
     from rclpy.duration import Duration
     from rclpy.serialization import serialize_message
 
-    from astop_interfaces.msg import NamedPose, NamedPoseArray, Position
-    from astop_policy.rosutil import POSE_QOS, POSES_TOPIC, SETPOINT_QOS
+    from astop_policy.rosutil import POSE_QOS, POSES_TOPIC, ROBOT_POSE_QOS, SETPOINT_QOS
     from astop_sim.bag.qos import CLOCK_QOS
     from builtin_interfaces.msg import Time
+    from crazyflie_interfaces.msg import Position
     from geometry_msgs.msg import PoseStamped
+    from motion_capture_tracking_interfaces.msg import NamedPose, NamedPoseArray
     from rosgraph_msgs.msg import Clock
 
     rclpy.init()
@@ -220,7 +221,8 @@ def publisher_main(argv: list[str] | None = None) -> int:
         drones = [f'cf{i}' for i in range(args.drones)]
         clock = node.create_publisher(Clock, '/clock', CLOCK_QOS)
         poses = node.create_publisher(NamedPoseArray, POSES_TOPIC, POSE_QOS)
-        pose_pubs = [node.create_publisher(PoseStamped, f'/{d}/pose', POSE_QOS) for d in drones]
+        pose_pubs = [node.create_publisher(PoseStamped, f'/{d}/pose', ROBOT_POSE_QOS)
+                     for d in drones]
         setpoints = [node.create_publisher(Position, f'/{d}/cmd_position', SETPOINT_QOS)
                      for d in drones]
         everything = [clock, poses] + pose_pubs + setpoints

@@ -15,7 +15,8 @@ import re
 from typing import Iterable, Sequence
 
 from astop_policy.rosutil import (CONTACTS_TOPIC, DRONE_MARKERS_TOPIC, EVENT_QOS, LATCHED_QOS,
-                                  MARKERS_TOPIC, POSE_QOS, POSES_TOPIC, RESULT_QOS, SETPOINT_QOS,
+                                  MARKERS_TOPIC, POSE_QOS, POSES_TOPIC, RESULT_QOS, ROBOT_POSE_QOS,
+                                  SETPOINT_QOS,
                                   TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -41,7 +42,7 @@ class TopicSpec:
 #: Topics of every trial, by name.
 TRIAL_TOPICS: dict[str, TopicSpec] = {
     CLOCK_TOPIC: TopicSpec('rosgraph_msgs/msg/Clock', CLOCK_QOS),
-    POSES_TOPIC: TopicSpec('astop_interfaces/msg/NamedPoseArray', POSE_QOS),
+    POSES_TOPIC: TopicSpec('motion_capture_tracking_interfaces/msg/NamedPoseArray', POSE_QOS),
     TRIAL_TOPIC: TopicSpec('astop_interfaces/msg/Trial', LATCHED_QOS),
     TRIAL_RESULT_TOPIC: TopicSpec('astop_interfaces/msg/TrialResult', RESULT_QOS),
     MARKERS_TOPIC: TopicSpec('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
@@ -50,8 +51,8 @@ TRIAL_TOPICS: dict[str, TopicSpec] = {
 }
 #: Per-drone topics /<drone>/<name>, by name.
 DRONE_TOPICS: dict[str, TopicSpec] = {
-    'pose': TopicSpec('geometry_msgs/msg/PoseStamped', POSE_QOS),
-    'cmd_position': TopicSpec('astop_interfaces/msg/Position', SETPOINT_QOS),
+    'pose': TopicSpec('geometry_msgs/msg/PoseStamped', ROBOT_POSE_QOS),
+    'cmd_position': TopicSpec('crazyflie_interfaces/msg/Position', SETPOINT_QOS),
     'decision': TopicSpec('astop_interfaces/msg/Decision', LATCHED_QOS),
 }
 _DRONE_TOPIC = re.compile(r'^/([A-Za-z][A-Za-z0-9_]*)/(' + '|'.join(DRONE_TOPICS) + r')$')

@@ -14,13 +14,14 @@ import math
 import os
 from typing import Sequence
 
-from astop_interfaces.msg import (Contact, Decision, NamedPose, NamedPoseArray, Position, Trial,
-                                  TrialResult)
+from astop_interfaces.msg import Contact, Decision, Trial, TrialResult
 from astop_policy.core.graph import Graph, load_graph
 from astop_sim.bag.qos import CLOCK_TOPIC, known_spec
 from astop_sim.bag.storage import BagWriter
 from builtin_interfaces.msg import Time
+from crazyflie_interfaces.msg import Position
 from geometry_msgs.msg import Point, PoseStamped
+from motion_capture_tracking_interfaces.msg import NamedPose, NamedPoseArray
 import numpy as np
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock

@@ -1,11 +1,12 @@
 """
-The rosbags typestore of the bag tools: ROS 2 Jazzy's types plus the project's messages.
+The rosbags typestore of the bag tools: ROS 2 Jazzy's types plus the stack's interface packages.
 
-The astop_interfaces messages are registered from their ``.msg`` files as installed under
-``share/astop_interfaces/msg`` (``get_types_from_msg``), so their RIHS01 type hashes are the
-ones rosidl generated for the live graph. Any other message type that the rosbags Jazzy store
-lacks is looked up the same way (``share/<package>/msg/<Type>.msg`` of every prefix of
-AMENT_PREFIX_PATH), with the types it uses.
+The messages of astop_interfaces, crazyflie_interfaces and motion_capture_tracking_interfaces
+are registered from their ``.msg`` files as installed under ``share/<package>/msg`` (by this
+workspace or by an underlay that provides the real packages; ``get_types_from_msg``), so
+their RIHS01 type hashes are the ones rosidl generated for the live graph. Any other message
+type that the rosbags Jazzy store lacks is looked up the same way (``share/<package>/msg/
+<Type>.msg`` of every prefix of AMENT_PREFIX_PATH), with the types it uses.
 """
 
 from __future__ import annotations
@@ -22,10 +23,13 @@ from rosbags.typesys import (get_types_from_idl, get_types_from_msg, get_typesto
                              TypesysError)
 from rosbags.typesys.store import Typestore
 
-#: The project's message package.
+#: The project's own message package.
 INTERFACES = 'astop_interfaces'
+#: Message packages registered in every typestore: the project's and the two of the field
+#: that the rosbags Jazzy store lacks (tf2_msgs is in it).
+INTERFACE_PACKAGES = (INTERFACES, 'crazyflie_interfaces', 'motion_capture_tracking_interfaces')
 
-_SOURCE_MSG_DIR = pathlib.Path(__file__).resolve().parents[3] / INTERFACES / 'msg'
+_SOURCE_DIR = pathlib.Path(__file__).resolve().parents[3]
 
 
 def split_type(msgtype: str) -> tuple[str, str]:
@@ -53,24 +57,26 @@ def find_msg_file(msgtype: str) -> pathlib.Path | None:
             candidate = pathlib.Path(prefix) / 'share' / package / 'msg' / f'{name}.msg'
             if candidate.is_file():
                 return candidate
-    if package == INTERFACES and (_SOURCE_MSG_DIR / f'{name}.msg').is_file():
-        return _SOURCE_MSG_DIR / f'{name}.msg'
+    source = _SOURCE_DIR / package / 'msg' / f'{name}.msg'
+    if package in INTERFACE_PACKAGES and source.is_file():
+        return source
     return None
 
 
-def interface_msg_files() -> list[pathlib.Path]:
+def interface_msg_files(package: str = INTERFACES) -> list[pathlib.Path]:
     """
-    Return the ``.msg`` files of astop_interfaces (installed, else the source tree).
+    Return the ``.msg`` files of one of the stack's message packages (installed, else source).
 
+    :param package: one of :data:`INTERFACE_PACKAGES`.
     :raises BagError: when neither is found.
     """
-    dirs = [pathlib.Path(p) / 'share' / INTERFACES / 'msg'
+    dirs = [pathlib.Path(p) / 'share' / package / 'msg'
             for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    for d in dirs + [_SOURCE_MSG_DIR]:
-        files = sorted(d.glob('*.msg'))
+    for d in dirs + [_SOURCE_DIR / package / 'msg']:
+        files = sorted(f for f in d.glob('*.msg') if f.is_file())
         if files:
             return files
-    raise BagError(f'no {INTERFACES} .msg files under share/{INTERFACES}/msg of '
+    raise BagError(f'no {package} .msg files under share/{package}/msg of '
                    'AMENT_PREFIX_PATH (is the workspace built and sourced?)')
 
 
@@ -117,19 +123,20 @@ def ensure_type(store: Typestore, msgtype: str) -> None:
 def _base_store() -> Typestore:
     store = get_typestore(Stores.ROS2_JAZZY)
     types: dict = {}
-    for path in interface_msg_files():
-        try:
-            types.update(get_types_from_msg(path.read_text(), f'{INTERFACES}/msg/{path.stem}'))
-        except (OSError, TypesysError) as exc:
-            raise BagError(f'{path}: cannot register {INTERFACES}/msg/{path.stem} '
-                           f'({exc})') from None
+    for package in INTERFACE_PACKAGES:
+        for path in interface_msg_files(package):
+            name = f'{package}/msg/{path.stem}'
+            try:
+                types.update(get_types_from_msg(path.read_text(), name))
+            except (OSError, TypesysError) as exc:
+                raise BagError(f'{path}: cannot register {name} ({exc})') from None
     store.register(types)
     return store
 
 
 def make_typestore(msgtypes: Iterable[str] = ()) -> Typestore:
     """
-    Return a typestore with Jazzy's types, astop_interfaces and ``msgtypes`` registered.
+    Return a typestore with Jazzy's types, the stack's packages and ``msgtypes`` registered.
 
     :param msgtypes: further message types to look up in the installed share directories.
     :raises BagError: when a definition is missing or does not parse.

@@ -1,0 +1,3 @@
+# Transforms between coordinate frames, on /tf and /tf_static.
+
+geometry_msgs/TransformStamped[] transforms
