@@ -10,15 +10,17 @@ Cascade (rates are chosen by the caller, see :class:`FleetController`):
 
 1. Position loop, at the position-control rate (default 100 Hz, the firmware's position-loop
    rate; 48 Hz, the gym-pybullet-drones default, is supported too). The position error times
-   ``pos_kp`` gives a velocity command, clipped per axis to ``max_velocity`` (the firmware's
-   1.0 m/s). A PI law on the velocity error gives a desired acceleration. Anti-windup: the
-   integral only accumulates on axes within ``integral_zone`` of the target and slower than
-   ``integral_speed`` (so not during legs or while braking), and is clamped. The vertical
-   acceleration is bounded and the horizontal one scaled so the thrust tilts at most
+   ``pos_kp`` plus the setpoint's velocity feed-forward gives a velocity command, clipped per
+   axis to ``max_velocity`` (the firmware's 1.0 m/s). A PI law on the velocity error plus the
+   setpoint's acceleration feed-forward gives a desired acceleration (full-state setpoints and
+   planned moves carry velocity and acceleration; plain position setpoints carry zeros).
+   Anti-windup: the integral only accumulates on axes within ``integral_zone`` of the target
+   and slower than ``integral_speed`` (so not during legs or while braking), and is clamped. The
+   vertical acceleration is bounded and the horizontal one scaled so the thrust tilts at most
    ``max_tilt`` (the firmware's 20 degrees). Adding gravity gives the desired thrust vector
    ``F``; its direction and the yaw reference (which follows the yaw setpoint the short way
-   round at most ``max_yaw_rate``) give the desired attitude ``R_d``. ``F`` and ``R_d`` are
-   held until the next position update.
+   round at most ``max_yaw_rate``) give the desired attitude ``R_d``. ``F`` and ``R_d`` are held
+   until the next position update.
 2. Attitude loop, at the physics rate (240 Hz by default; the firmware runs its attitude and
    rate loops at 500 Hz, and a slower inner loop than the physics step would only add delay).
    Collective thrust is ``F`` projected on the current body z axis; the torque is a PD law on
@@ -42,6 +44,12 @@ Modes, per drone (the landing rule):
   Crazyswarm2's ``land`` followed by ``notify_setpoints_stop``.
 - ``LANDED``: motors off after landing (or a landing setpoint given to a drone whose motors
   were off); a new setpoint above ``land_height`` takes off again.
+- ``LEVEL``: the firmware commander watchdog's first stage (no setpoint for 0.5 s): horizontal
+  control off, the attitude levelled (no horizontal acceleration), yaw held, the height setpoint
+  kept. :meth:`FleetController.level` enters it; a new setpoint leaves it.
+
+:meth:`FleetController.cut_motors` stops a drone's motors in whatever mode (the watchdog's
+second stage, an emergency stop, disarming): a flying drone falls.
 
 Tumble supervisor: ``crashed`` is a latch on top of the mode. A drone with motors on whose tilt
 (angle between body z and world z) exceeds ``tumble_tilt`` (default 60 degrees) has its motors
@@ -74,8 +82,8 @@ except ImportError:  # numpy < 2
 Vec3 = tuple[float, float, float]
 
 #: Mode codes of :attr:`FleetController.modes`.
-IDLE, FLYING, LANDING, LANDED = 0, 1, 2, 3
-MODE_NAMES = ('idle', 'flying', 'landing', 'landed')
+IDLE, FLYING, LANDING, LANDED, LEVEL = 0, 1, 2, 3, 4
+MODE_NAMES = ('idle', 'flying', 'landing', 'landed', 'level')
 
 
 @dataclass(frozen=True)
@@ -336,6 +344,9 @@ class FleetController:
         self._setpoint = np.zeros((n, 3))
         self._yaw_setpoint = np.zeros(n)
         self._target = np.zeros((n, 3))
+        self._vel_ff = np.zeros((n, 3))
+        self._acc_ff = np.zeros((n, 3))
+        self._xy_on = np.ones((n, 1))  # 0 for drones levelling off (horizontal control off)
         self._mode = np.full(n, IDLE, dtype=np.int8)
         self._crashed = np.zeros(n, dtype=bool)
         self._motors_on = np.zeros(n, dtype=bool)
@@ -377,35 +388,88 @@ class FleetController:
         self._any_landing = bool(np.any(on & (self._mode == LANDING)))
 
     def set_setpoint(self, index: int, position: np.ndarray | Iterable[float],
-                     yaw: float = 0.0) -> None:
+                     yaw: float = 0.0, velocity: Iterable[float] | None = None,
+                     acceleration: Iterable[float] | None = None,
+                     land_rule: bool = True) -> None:
         """
-        Give drone ``index`` a new position setpoint, used from the next position update.
+        Give drone ``index`` a new setpoint, used from the next position update.
 
-        z at or below ``land_height`` means "land here" (see the module docstring). Crashed
-        drones keep the setpoint but do not fly until :meth:`reset`.
+        With ``land_rule``, z at or below ``land_height`` means "land here" (see the module
+        docstring); a landing setpoint has no feed-forward. Without it every setpoint is flown
+        (a planned take-off starts on the ground). Crashed drones keep the setpoint but do not
+        fly until :meth:`reset`.
 
         :param index: drone index.
         :param position: world position (x, y, z), m.
         :param yaw: yaw, rad (rotation about world z; 0 faces world +x).
+        :param velocity: velocity feed-forward (x, y, z), m/s (default zero).
+        :param acceleration: acceleration feed-forward (x, y, z), m/s^2 (default zero).
+        :param land_rule: apply the landing rule.
         :raises PhysicsError: on a bad index or a non-finite setpoint.
         """
         i = int(self._indices(index)[0])
         pos = np.asarray(position, dtype=float)
-        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not math.isfinite(yaw):
-            raise PhysicsError(f'setpoint of drone {i} must be 3 finite numbers and a finite '
-                               f'yaw, got {position!r}, {yaw!r}')
+        vel = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
+        acc = np.zeros(3) if acceleration is None else np.asarray(acceleration, dtype=float)
+        if (pos.shape != (3,) or not np.all(np.isfinite(pos)) or not math.isfinite(yaw)
+                or vel.shape != (3,) or acc.shape != (3,)
+                or not (np.all(np.isfinite(vel)) and np.all(np.isfinite(acc)))):
+            raise PhysicsError(f'setpoint of drone {i} must be 3 finite numbers, a finite yaw '
+                               'and finite 3-vectors of feed-forward, got '
+                               f'{position!r}, {yaw!r}, {velocity!r}, {acceleration!r}')
         self._setpoint[i] = pos
         self._yaw_setpoint[i] = yaw
         self._target[i] = pos
+        self._vel_ff[i] = vel
+        self._acc_ff[i] = acc
+        self._xy_on[i] = 1.0
         was_on = bool(self._motors_on[i])
-        if pos[2] > self.land_height:
+        if pos[2] > self.land_height or not land_rule:
             self._mode[i] = FLYING
             if not was_on and not self._crashed[i]:
                 self._starting.append(i)
         else:
             self._target[i, 2] = self._rest_z
+            self._vel_ff[i] = 0.0
+            self._acc_ff[i] = 0.0
             self._mode[i] = LANDING if was_on else LANDED
         self._motors_on[i] = self._mode[i] != LANDED
+        self._motors_changed()
+
+    def level(self, index: int) -> None:
+        """
+        Level drone ``index`` off: horizontal control off, no tilt, yaw held, height kept.
+
+        The commander watchdog's first stage. A drone whose motors are off stays as it is.
+
+        :raises PhysicsError: on a bad index.
+        """
+        i = int(self._indices(index)[0])
+        if not self._motors_on[i] or self._mode[i] == LEVEL:
+            return
+        self._mode[i] = LEVEL
+        self._xy_on[i] = 0.0
+        self._vel_ff[i] = 0.0
+        self._acc_ff[i] = 0.0
+        self._yaw_setpoint[i] = self._yaw_ref[i]
+
+    def cut_motors(self, index: int) -> None:
+        """
+        Stop the motors of drone ``index`` now, in any mode; a flying drone falls.
+
+        A later setpoint above ``land_height`` starts them again (unless it crashed).
+
+        :raises PhysicsError: on a bad index.
+        """
+        i = int(self._indices(index)[0])
+        self._mode[i] = IDLE
+        self._motors_on[i] = False
+        self._vel_ff[i] = 0.0
+        self._acc_ff[i] = 0.0
+        self._xy_on[i] = 1.0
+        self._integral[i] = 0.0
+        self._rpm[i] = 0.0
+        self._starting = [k for k in self._starting if k != i]
         self._motors_changed()
 
     def reset(self, indices: Iterable[int] | int | None = None) -> None:
@@ -423,6 +487,9 @@ class FleetController:
         self._setpoint[idx] = 0.0
         self._yaw_setpoint[idx] = 0.0
         self._target[idx] = 0.0
+        self._vel_ff[idx] = 0.0
+        self._acc_ff[idx] = 0.0
+        self._xy_on[idx] = 1.0
         self._rpm[idx] = 0.0
         reset = set(idx.tolist())
         self._starting = [i for i in self._starting if i not in reset]
@@ -501,7 +568,9 @@ class FleetController:
             self._starting = []
         g = self.gains
         err = self._target - positions
-        v_err = _clip(err * self._pos_kp, self._vmin, self._vmax)
+        v_cmd = err * self._pos_kp
+        v_cmd += self._vel_ff
+        v_err = _clip(v_cmd, self._vmin, self._vmax)
         v_err -= velocities
         # Anti-windup: integrate only near the target and slow, clamp, only with motors on.
         integ = self._integral
@@ -511,6 +580,8 @@ class FleetController:
         _clip(integ, self._ilim_lo, self._ilim, out=integ)
         acc = v_err * self._vel_kp
         acc += integ
+        acc += self._acc_ff
+        acc[:, :2] *= self._xy_on
         az = acc[:, 2]
         _clip(az, g.min_vertical_accel, g.max_vertical_accel, out=az)
         az += self.gravity

@@ -8,3 +8,7 @@ line or a node can report it in one line instead of a traceback.
 
 class PhysicsError(ValueError):
     """A bad argument or configuration value was given to the physics core."""
+
+
+class CommandRefused(PhysicsError):
+    """A command the simulated firmware cannot honour now (e.g. go_to before takeoff)."""

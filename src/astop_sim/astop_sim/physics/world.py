@@ -338,21 +338,39 @@ class World:
         except ValueError:
             raise PhysicsError(f'unknown drone {name!r}; drones are {list(self.names)}') from None
 
-    def set_setpoint(self, index: int, position: Sequence[float], yaw: float = 0.0) -> None:
+    def _check_index(self, index: int) -> int:
+        if not (isinstance(index, (int, np.integer)) and 0 <= index < self.n):
+            raise PhysicsError(f'drone index must be in 0..{self.n - 1}, got {index!r}')
+        return int(index)
+
+    def set_setpoint(self, index: int, position: Sequence[float], yaw: float = 0.0,
+                     velocity: Sequence[float] | None = None,
+                     acceleration: Sequence[float] | None = None, land_rule: bool = True) -> None:
         """
-        Give a drone a position setpoint; z at or below ``land_height`` means land there.
+        Give a drone a setpoint; with ``land_rule``, z at or below ``land_height`` means land.
 
         :param index: drone index.
         :param position: (x, y, z), m, in the world frame.
         :param yaw: yaw, rad.
+        :param velocity: velocity feed-forward, m/s (default zero).
+        :param acceleration: acceleration feed-forward, m/s^2 (default zero).
+        :param land_rule: apply the landing rule (planned moves do not).
         :raises PhysicsError: for a bad index, or with the reason of :func:`check_setpoint`.
         """
-        if not (isinstance(index, (int, np.integer)) and 0 <= index < self.n):
-            raise PhysicsError(f'drone index must be in 0..{self.n - 1}, got {index!r}')
+        index = self._check_index(index)
         reason = check_setpoint(position, yaw, self.config.geofence)
         if reason is not None:
             raise PhysicsError(f'setpoint of drone {self.names[index]!r} rejected: {reason}')
-        self.controller.set_setpoint(int(index), position, float(yaw))
+        self.controller.set_setpoint(index, position, float(yaw), velocity, acceleration,
+                                     land_rule)
+
+    def level(self, index: int) -> None:
+        """Level a drone off: horizontal control off, height kept (see FleetController.level)."""
+        self.controller.level(self._check_index(index))
+
+    def cut_motors(self, index: int) -> None:
+        """Stop a drone's motors now; a flying drone falls."""
+        self.controller.cut_motors(self._check_index(index))
 
     def reset(self, indices: Sequence[int] | int | None = None) -> None:
         """
@@ -514,7 +532,7 @@ class World:
 
     @property
     def modes(self) -> list[str]:
-        """Return the controller mode of each drone: 'idle', 'flying', 'landing' or 'landed'."""
+        """Return each drone's controller mode: 'idle', 'flying', 'landing', 'landed', 'level'."""
         return [MODE_NAMES[m] for m in self.controller.modes.tolist()]
 
     @property
