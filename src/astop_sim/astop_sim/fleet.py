@@ -1,0 +1,273 @@
+"""
+Fleet files in Crazyswarm2's ``crazyflies.yaml`` format, ROS-free.
+
+A fleet file lists the robots a Crazyswarm2 server serves::
+
+    fileversion: 3
+    robots:
+      cf0:
+        enabled: true
+        uri: radio://0/80/2M/E7E7E7E700
+        initial_position: [0.0, 0.0, 0.0]    # m, world frame, on the ground
+        type: cf21
+    robot_types:
+      cf21: {motion_capture: {tracking: librigidbodytracker, marker: default_single_marker,
+             dynamics: default}, big_quad: false, battery: {voltage_warning: 3.8,
+             voltage_critical: 3.7}}
+    all:
+      firmware_logging: {enabled: true, default_topics: {pose: {frequency: 10},
+                         status: {frequency: 1}}}
+
+Crazyswarm2's launch file hands the file to the ``crazyflie_server`` node as parameters, its
+keys flattened (``robots.cf0.uri``, ``robots.cf0.initial_position``, ...); :func:`params_file`
+writes the same as a ROS parameters file, and :func:`fleet_from_parameters` reads it back from
+a node's parameter overrides. :func:`fleet_for_graph` makes the file of a graph (one robot per
+seat, at the seat's start node), :func:`seats_of` matches a fleet's robots to the graph's
+seats by position and refuses a robot that stands on no start node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import pathlib
+import re
+from typing import Any, Iterable, Mapping, Sequence
+
+from astop_policy.core.errors import ConfigError
+from astop_policy.core.graph import Graph
+import yaml
+
+#: The fileversion this module writes (and the highest it reads).
+FILEVERSION = 3
+#: Node name of a Crazyswarm2 server.
+SERVER_NODE = 'crazyflie_server'
+#: How far a robot's initial position may be from its start node, m.
+START_TOLERANCE = 0.05
+#: Top-level keys of crazyflies.yaml, and of Crazyswarm2's server.yaml, that a server accepts.
+FLEET_KEYS = ('fileversion', 'robots', 'robot_types', 'all')
+SERVER_KEYS = ('warnings', 'firmware_params', 'sim', 'robot_description', 'poses_qos_deadline')
+_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+#: The robot type of the generated files: Crazyswarm2's example cf21 (motion capture tracked).
+DEFAULT_ROBOT_TYPES = {
+    'cf21': {
+        'motion_capture': {'tracking': 'librigidbodytracker', 'marker': 'default_single_marker',
+                           'dynamics': 'default'},
+        'big_quad': False,
+        'battery': {'voltage_warning': 3.8, 'voltage_critical': 3.7},
+    },
+}
+DEFAULT_ALL = {
+    'firmware_logging': {'enabled': True,
+                         'default_topics': {'pose': {'frequency': 10},
+                                            'status': {'frequency': 1}}},
+    'firmware_params': {'commander': {'enHighLevel': 1}},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """One robot of a fleet file."""
+
+    name: str
+    """Robot name: its topic and service namespace (``/cf0/...``)."""
+    uri: str
+    """Radio link URI; crazyflie_py needs its last two characters to be hex digits."""
+    initial_position: tuple[float, float, float]
+    """Where it starts, world frame, m (z = 0: on the ground)."""
+    type: str = 'cf21'  # noqa: A003
+    """Robot type, a key of robot_types."""
+    enabled: bool = True
+    """Disabled robots are not served."""
+
+
+def _bad(where: str, what: str) -> ConfigError:
+    return ConfigError(f'{where}: {what}')
+
+
+def fleet_from_dict(data: Any, where: str) -> list[Robot]:  # noqa: ANN401
+    """
+    Read the robots of a crazyflies.yaml mapping, enabled or not, sorted by name.
+
+    :param data: the parsed file.
+    :param where: the file (or 'parameters'), for messages.
+    :raises ConfigError: naming the field at fault.
+    """
+    if not isinstance(data, Mapping):
+        raise _bad(where, 'a crazyflies.yaml file is a mapping with fileversion and robots')
+    version = data.get('fileversion')
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= 3:
+        raise _bad(where, f'fileversion must be 1, 2 or 3, got {str(version)[:20]}')
+    robots = data.get('robots')
+    if not isinstance(robots, Mapping) or not robots:
+        raise _bad(where, 'robots must be a non-empty mapping of robot names')
+    types = data.get('robot_types', {})
+    out = []
+    for name in sorted(robots, key=str):
+        entry = robots[name]
+        at = f'{where}: robots.{str(name)[:40]}'
+        if not isinstance(name, str) or not _NAME.match(name) or name == 'all':
+            raise ConfigError(f'{at}: a robot name is a letter, then letters, digits or _ '
+                              "(and not 'all')")
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f'{at} must be a mapping (enabled, uri, initial_position, type)')
+        unknown = sorted(set(map(str, entry)) - {'enabled', 'uri', 'initial_position', 'type',
+                                                 'firmware_params', 'firmware_logging',
+                                                 'reference_frame', 'id'})
+        if unknown:
+            raise ConfigError(f'{at}: unknown key(s) {", ".join(k[:30] for k in unknown[:5])}')
+        enabled = entry.get('enabled', True)
+        if not isinstance(enabled, bool):
+            raise ConfigError(f'{at}.enabled must be true or false')
+        uri = entry.get('uri')
+        if not isinstance(uri, str) or not uri or len(uri) > 200:
+            raise ConfigError(f'{at}.uri must be a non-empty string')
+        position = entry.get('initial_position')
+        if (not isinstance(position, (list, tuple)) or len(position) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in position)):
+            raise ConfigError(f'{at}.initial_position must be three finite numbers [x, y, z] '
+                              '(m)')
+        kind = entry.get('type', 'cf21')
+        if not isinstance(kind, str) or (types and kind not in types):
+            raise ConfigError(f'{at}.type must name one of robot_types '
+                              f'({", ".join(sorted(map(str, types)))[:100]})')
+        out.append(Robot(name, uri, tuple(float(v) for v in position), kind, enabled))
+    return out
+
+
+def load_fleet(path: str | os.PathLike[str]) -> list[Robot]:
+    """
+    Read a crazyflies.yaml file.
+
+    :raises ConfigError: naming the file and field when it cannot be read or is invalid.
+    """
+    try:
+        text = pathlib.Path(path).read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read the fleet file ({exc.strerror})') from None
+    except UnicodeDecodeError:
+        raise ConfigError(f'{path}: not a UTF-8 text file') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        at = f' (line {mark.line + 1})' if mark is not None else ''
+        raise ConfigError(f'{path}: not valid YAML{at}') from None
+    return fleet_from_dict(data, str(path))
+
+
+def _hex_uri(index: int) -> str:
+    return f'radio://0/80/2M/E7E7E7E7{index % 256:02X}'
+
+
+def fleet_for_graph(graph: Graph, names: Sequence[str] = ()) -> dict[str, Any]:
+    """
+    Return the crazyflies.yaml mapping of a graph: one robot per seat, at its start node.
+
+    :param graph: the graph.
+    :param names: robot names per seat (default cf0, cf1, ...).
+    :raises ConfigError: for a wrong number of names or a bad name.
+    """
+    names = list(names) or [f'cf{k}' for k in range(graph.n_agents)]
+    if len(names) != graph.n_agents:
+        raise ConfigError(f'{len(names)} robot names for the {graph.n_agents} seats of graph '
+                          f"'{graph.name}'")
+    robots = {}
+    for k, (name, start) in enumerate(zip(names, graph.agents)):
+        if not _NAME.match(name) or name == 'all':
+            raise ConfigError(f'robot name {name[:40]!r}: a letter, then letters, digits or _')
+        node = graph.node[start]
+        robots[name] = {'enabled': True, 'uri': _hex_uri(k),
+                        'initial_position': [float(node.x), float(node.y), 0.0], 'type': 'cf21'}
+    return {'fileversion': FILEVERSION, 'robots': robots, 'robot_types': DEFAULT_ROBOT_TYPES,
+            'all': DEFAULT_ALL}
+
+
+def dump_fleet(data: Mapping[str, Any]) -> str:
+    """Return a crazyflies.yaml mapping as YAML text (block style, as the examples)."""
+    return yaml.safe_dump(dict(data), default_flow_style=None, sort_keys=False)
+
+
+def params_file(data: Mapping[str, Any], node: str = SERVER_NODE,
+                extra: Mapping[str, Any] | None = None) -> str:
+    """
+    Return a ROS parameters file handing a fleet to a server node, as Crazyswarm2's launch does.
+
+    :param data: the crazyflies.yaml mapping.
+    :param node: the node name the parameters are for.
+    :param extra: further parameters of the node (e.g. the graph).
+    """
+    params = dict(data)
+    params.update(extra or {})
+    return yaml.safe_dump({node: {'ros__parameters': params}}, default_flow_style=False,
+                          sort_keys=False)
+
+
+def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Turn dotted parameter names back into a nested mapping ('a.b': 1 -> {a: {b: 1}})."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        node = out
+        parts = key.split('.')
+        for part in parts[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f'parameter {key[:80]}: {".".join(parts[:-1])[:80]} is both a '
+                                  'value and a group')
+            node = child
+        node[parts[-1]] = value
+    return out
+
+
+def fleet_from_parameters(flat: Mapping[str, Any]) -> list[Robot] | None:
+    """
+    Read a fleet from a node's flattened parameters, or None when they hold no robots.
+
+    :param flat: parameter name -> value (only the fleet keys are looked at).
+    :raises ConfigError: for an invalid fleet.
+    """
+    fleet = {k: v for k, v in flat.items() if k.split('.')[0] in FLEET_KEYS}
+    if not any(k.startswith('robots.') for k in fleet):
+        return None
+    data = unflatten(fleet)
+    return fleet_from_dict(data, 'parameters')
+
+
+def seats_of(robots: Iterable[Robot], graph: Graph, every_seat: bool = True) -> dict[str, int]:
+    """
+    Match enabled robots to the graph's seats: a robot plays the seat whose start node it is on.
+
+    :param robots: the fleet.
+    :param graph: the graph.
+    :param every_seat: require a robot on every seat.
+    :returns: robot name -> seat.
+    :raises ConfigError: naming the robot and both positions when a robot is on no start node,
+        when two robots share one, or (``every_seat``) when a seat has no robot.
+    """
+    starts = [(k, graph.node[s]) for k, s in enumerate(graph.agents)]
+    seats: dict[str, int] = {}
+    for robot in robots:
+        if not robot.enabled:
+            continue
+        x, y, z = robot.initial_position
+        k, node = min(starts, key=lambda ks: math.hypot(ks[1].x - x, ks[1].y - y))
+        gap = math.hypot(node.x - x, node.y - y)
+        if gap > START_TOLERANCE or abs(z) > START_TOLERANCE:
+            raise ConfigError(
+                f'robot {robot.name}: initial_position ({x:g}, {y:g}, {z:g}) m is on no start '
+                f"node of graph '{graph.name}'; the nearest is node {node.id} (seat {k}) at "
+                f'({node.x:g}, {node.y:g}, 0) m, {gap:.3f} m away')
+        taken = [name for name, seat in seats.items() if seat == k]
+        if taken:
+            raise ConfigError(f'robots {taken[0]} and {robot.name} both start on node {node.id} '
+                              f"(seat {k}) of graph '{graph.name}'")
+        seats[robot.name] = k
+    missing = [k for k in range(graph.n_agents) if k not in seats.values()]
+    if missing and every_seat:
+        nodes = [graph.agents[k] for k in missing]
+        raise ConfigError(f"graph '{graph.name}': no enabled robot starts on start node(s) "
+                          f'{nodes} (seat(s) {missing})')
+    return seats
