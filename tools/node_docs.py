@@ -23,8 +23,10 @@ Every parameter is declared with a typed default and a descriptor; values are va
 start-up (a bad one stops the node with one line, exit code 2) and when set later (a bad one
 is rejected with the reason). Read-only parameters are only read at start-up. Parameters can
 also come from a YAML file: `--ros-args --params-file FILE` (see
-`src/astop_sim/config/world.yaml`). Every node also has ROS's `use_sim_time`; the drones, the
-referee and the recorder need `use_sim_time:=true` to run on the world's `/clock`.
+`src/astop_sim/config/world.yaml`). Every node also has ROS's `use_sim_time`: the drones and the
+referee follow sim time by themselves as soon as a `/clock` is published (the PyBullet world,
+Crazyswarm2's simulator), unless it is given; the recorder takes it as given (the cross-play
+runner sets it from the backend).
 """
 
 

@@ -1,68 +1,173 @@
-"""The ROS-free flight plan: take off, fly the waypoints within the speed limit, land."""
+"""The ROS-free mission: take off, fly the path, end with notify + land; no phase skipped."""
 
 import math
 
 from astop_policy.core.errors import ConfigError
-from astop_policy.flight import FlightConfig, FlightPlan
-import numpy as np
+from astop_policy.flight import FlightConfig, LAND_HEIGHT, Mission, PEAK_OVER_MEAN
 import pytest
 
 
-def _fly(plan, dt=0.05, position=None, limit=10000):
-    points = []
+class FakeDrone:
+    """A drone that follows commands exactly (setpoints at once, planned moves at their end)."""
+
+    def __init__(self) -> None:
+        self.position = (0.0, 0.0, 0.0)
+        self.log: list = []
+
+    def apply(self, actions) -> None:
+        for a in actions:
+            self.log.append(a)
+            if a.kind in ('position', 'full_state', 'go_to'):
+                self.position = a.position
+            elif a.kind == 'takeoff':
+                self.position = a.position
+            elif a.kind == 'land':
+                self.position = (a.position[0], a.position[1], 0.0125)
+
+
+def _fly(mission, drone, dt=0.05, limit=20000):
+    t = 0.0
     for _ in range(limit):
-        points.append(plan.advance(dt, position))
-        if plan.done:
-            break
-    return np.array(points)
+        drone.apply(mission.step(t, drone.position))
+        if mission.done:
+            return t
+        t += dt
+    raise AssertionError('mission did not end')
 
 
-def test_plan_visits_every_waypoint_at_height_then_lands():
-    plan = FlightPlan((0.0, 0.0), [(1.0, 0.0), (1.75, 0.75)], FlightConfig(height=1.0))
-    assert plan.points.tolist() == [[0, 0, 0], [0, 0, 1], [1, 0, 1], [1.75, 0.75, 1],
-                                    [1.75, 0.75, 0]]
-    path = _fly(plan)
-    assert path[-1].tolist() == [1.75, 0.75, 0.0]
-    assert plan.done and plan.phase() == 'done'
+def _kinds(log):
+    out = []
+    for a in log:
+        if not out or out[-1] != a.kind:
+            out.append(a.kind)
+    return out
 
 
-def test_speed_limits_hold():
-    config = FlightConfig(speed=0.5, vertical_speed=0.25)
-    plan = FlightPlan((0.0, 0.0), [(2.0, 0.0)], config)
-    path = _fly(plan, dt=0.1)
-    steps = np.diff(np.vstack([[0, 0, 0], path]), axis=0)
-    horizontal = np.linalg.norm(steps[:, :2], axis=1) / 0.1
-    vertical = np.abs(steps[:, 2]) / 0.1
-    assert horizontal.max() <= 0.5 + 1e-9
-    assert vertical.max() <= 0.25 + 1e-9
-    total = 2 * 1.0 / 0.25 + 2.0 / 0.5
-    assert len(path) * 0.1 == pytest.approx(total, abs=0.11)
+def test_position_mission_takes_off_streams_then_notifies_and_lands():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0), (1.75, 0.75)], FlightConfig(height=1.0))
+    _fly(mission, drone)
+    assert _kinds(drone.log) == ['takeoff', 'position', 'notify_setpoints_stop', 'land']
+    takeoff = drone.log[0]
+    assert takeoff.position == (0.0, 0.0, 1.0)
+    assert takeoff.duration == pytest.approx(1.0 / 0.5)
+    land = drone.log[-1]
+    assert land.position == pytest.approx((1.75, 0.75, LAND_HEIGHT))
+    assert mission.phase == 'done' and not mission.failed and not mission.timed_out
 
 
-def test_hover_plan_ends_at_height():
-    plan = FlightPlan((0.0, 0.0), [(1.0, 0.0)], FlightConfig(on_goal='hover', height=0.8))
-    assert _fly(plan)[-1].tolist() == [1.0, 0.0, 0.8]
+def test_stream_keeps_the_speed_limit():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(2.0, 0.0)], FlightConfig(speed=0.5))
+    _fly(mission, drone, dt=0.1)
+    stream = [a.position for a in drone.log if a.kind == 'position']
+    steps = [math.dist(a, b) for a, b in zip(stream, stream[1:])]
+    assert max(steps) <= 0.5 * 0.1 + 1e-9
 
 
-def test_setpoint_waits_for_a_lagging_drone():
-    plan = FlightPlan((0.0, 0.0), [(2.0, 0.0)], FlightConfig(max_lag=0.3))
-    first = plan.advance(1.0, (0.0, 0.0, 0.0))
-    assert math.dist(first, (0, 0, 0)) > 0.3
-    assert np.array_equal(plan.advance(1.0, (0.0, 0.0, 0.0)), first)
+def test_full_state_carries_the_carrot_velocity():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_mode='full_state'))
+    _fly(mission, drone)
+    moving = [a.velocity for a in drone.log if a.kind == 'full_state' and a.velocity[0] > 0]
+    assert moving and all(v == pytest.approx((0.8, 0.0, 0.0)) for v in moving)
 
 
-def test_phases():
-    plan = FlightPlan((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
-    assert plan.phase() == 'takeoff'
-    plan.advance(2.5)
-    assert plan.phase() == 'cruise'
-    plan.advance(1.3)
-    assert plan.phase() == 'landing'
+def test_go_to_mode_uses_one_go_to_per_waypoint_and_no_stream():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0), (1.0, 1.0)], FlightConfig(command_mode='go_to'))
+    _fly(mission, drone)
+    assert _kinds(drone.log) == ['takeoff', 'go_to', 'land']
+    go_tos = [a for a in drone.log if a.kind == 'go_to']
+    assert [a.position for a in go_tos] == [(1.0, 0.0, 1.0), (1.0, 1.0, 1.0)]
+    assert go_tos[0].duration == pytest.approx(PEAK_OVER_MEAN * 1.0 / 0.8)
+
+
+def test_hover_ends_with_notify_and_go_to_at_height():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(on_goal='hover', height=0.8))
+    _fly(mission, drone)
+    assert _kinds(drone.log)[-2:] == ['notify_setpoints_stop', 'go_to']
+    assert drone.log[-1].position == pytest.approx((1.0, 0.0, 0.8))
+
+
+def test_takeoff_must_be_confirmed_before_cruising():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
+    assert mission.step(0.0, (0.0, 0.0, 0.01))[0].kind == 'takeoff'
+    for t in (0.5, 1.0, 5.0):  # still on the ground: no setpoint, however much time passes
+        assert mission.step(t, (0.0, 0.0, 0.01)) == []
+    assert mission.phase == 'takeoff'
+
+
+def test_unconfirmed_takeoff_gives_up_and_lands():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_timeout=1.0))
+    mission.step(0.0, (0.0, 0.0, 0.01))
+    actions = mission.step(3.5, (0.0, 0.0, 0.3))
+    assert [a.kind for a in actions] == ['land']
+    assert mission.failed == 'take-off not confirmed by the measured position'
+
+
+def test_a_clock_jump_does_not_consume_the_path():
+    mission = Mission((0.0, 0.0), [(3.0, 0.0)], FlightConfig(max_tick=0.1))
+    mission.step(0.0, None)
+    mission.step(0.1, (0.0, 0.0, 1.0))
+    [action] = mission.step(100.0, (0.0, 0.0, 1.0))  # the clock jumped 99.9 s
+    assert action.kind == 'position'
+    assert action.position[0] == pytest.approx(0.08)  # one tick at most
+    assert mission.phase == 'cruise'
+
+
+def test_the_carrot_waits_for_a_lagging_drone():
+    mission = Mission((0.0, 0.0), [(3.0, 0.0)], FlightConfig(max_lag=0.3))
+    mission.step(0.0, None)
+    mission.step(0.1, (0.0, 0.0, 1.0))
+    t, last = 0.1, None
+    for _ in range(100):
+        t += 0.1
+        [action] = mission.step(t, (0.0, 0.0, 1.0))  # the drone does not move
+        last = action.position
+    assert math.dist(last, (0.0, 0.0, 1.0)) == pytest.approx(0.3)
+
+
+def test_goal_must_be_reached_before_landing():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
+    mission.step(0.0, None)
+    mission.step(0.1, (0.0, 0.0, 1.0))
+    t = 0.1
+    for _ in range(200):  # the drone stops 10 cm short
+        t += 0.05
+        actions = mission.step(t, (0.9, 0.0, 1.0))
+        assert [a.kind for a in actions] == ['position']
+
+
+def test_deadline_ends_the_flight_where_the_drone_is():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(3.0, 0.0)], FlightConfig(), deadline=2.0)
+    _fly(mission, drone)
+    assert mission.timed_out
+    assert _kinds(drone.log)[-2:] == ['notify_setpoints_stop', 'land']
+    assert drone.log[-1].position[0] < 3.0
+
+
+def test_end_stops_the_flight_like_a_deadline_but_is_not_a_timeout():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(3.0, 0.0)], FlightConfig())
+    drone.apply(mission.step(0.0, drone.position))
+    drone.apply(mission.step(0.1, drone.position))
+    mission.end()
+    drone.apply(mission.step(0.2, drone.position))
+    assert mission.ended and not mission.timed_out
+    assert _kinds(drone.log)[-2:] == ['notify_setpoints_stop', 'land']
 
 
 def test_bad_height():
     with pytest.raises(ConfigError, match=r'height must be in \[0.2, 3.0\] m, got 5'):
-        FlightPlan((0, 0), [(1, 0)], FlightConfig(height=5))
+        Mission((0, 0), [(1, 0)], FlightConfig(height=5))
+
+
+def test_bad_command_mode():
+    with pytest.raises(ConfigError, match='command_mode must be one of'):
+        FlightConfig(command_mode='velocity').validate()
 
 
 def test_bad_on_goal():

@@ -178,3 +178,28 @@ def test_pair_jittering_on_the_boundary_is_one_collision(game):
         s.poses(100.0 + 0.01 * k, np.array([a, [gap, 0.0, 0.01]]), UPRIGHT)
     score = s.score(100.1)
     assert score.collision_count == 2 and score.keepout_entries == 2
+
+
+def test_frames_stamped_before_the_trial_are_ignored():
+    game = LocationGame(load_graph('fig3'))
+    scorer = TrialScorer(game, 0, ['cf0', 'cf1'], [0, 1], 10.0, 30.0)
+    together = np.array([[0.0, 0.0, 1.0], [0.05, 0.0, 1.0]])
+    scorer.poses(9.99, together, np.tile([0.0, 0.0, 0.0, 1.0], (2, 1)))
+    assert scorer.early_frames == 1
+    assert scorer.collisions == 0 and scorer.min_separation == math.inf
+
+
+def test_a_drone_that_falls_has_crashed(game):
+    scorer = TrialScorer(game, 0, ['cf0', 'cf1'], [0, 1], 0.0, 30.0)
+    scorer.decide('cf0', 2, 'SP', 'p')
+    for k, z in enumerate([1.0, 0.99, 0.95, 0.9]):  # 5 m/s down between the last frames
+        scorer.poses(0.01 * k, np.array([[1.0, 0.0, z], [3.5, 0.0, 0.01]]), UPRIGHT)
+    assert scorer.crashed.tolist() == [True, False]
+
+
+def test_a_landing_drone_has_not_crashed(game):
+    scorer = TrialScorer(game, 0, ['cf0', 'cf1'], [0, 1], 0.0, 30.0)
+    for k in range(100):  # 1 m/s down, as fast as the controller descends
+        scorer.poses(0.01 * k, np.array([[1.0, 0.0, 1.0 - 0.01 * k], [3.5, 0.0, 0.01]]),
+                     UPRIGHT)
+    assert not scorer.crashed.any()

@@ -5,7 +5,6 @@ Every test gets its own domain id and a :class:`ProcessGroup` whose processes ar
 when the test ends, pass or fail. Waits are bounded and say what they waited for.
 """
 
-import itertools
 import json
 import os
 import pathlib
@@ -15,13 +14,6 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 POLICIES = ROOT / 'policies'
-_ids = itertools.count(10 + os.getpid() % 40)
-
-
-@pytest.fixture
-def domain_id() -> int:
-    """Return a ROS_DOMAIN_ID no other test of this run uses (10..89)."""
-    return 10 + (next(_ids) - 10) % 80
 
 
 class Session:

@@ -95,13 +95,13 @@ def test_sigterm_mid_trial_leaves_a_complete_bag_that_opens(session, tmp_path):
 
 def _offline_rows(bag):
     """
-    Score the bag's trials from every recorded frame with the referee's core, in bag order.
+    Score the bag's trials from every recorded /tf frame with the referee's core, in bag order.
 
     :returns: results rows as the referee writes them (without the bag path).
     """
     graph = load_graph('fig3')
     game = LocationGame(graph)
-    topics = ('/trial', '/poses', '/cf0/decision', '/cf1/decision', '/contacts')
+    topics = ('/trial', '/tf', '/cf0/decision', '/cf1/decision', '/contacts')
     out, scorer = [], None
     with open_bag(bag) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
@@ -119,12 +119,13 @@ def _offline_rows(bag):
             elif conn.topic.endswith('/decision'):
                 scorer.decide(m.drone, m.location, m.algorithm, m.policy_id)
             else:
-                t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                p = {q.name: q.pose for q in m.poses}
-                pos = np.array([[p[d].position.x, p[d].position.y, p[d].position.z]
+                stamp = m.transforms[0].header.stamp
+                t = stamp.sec + stamp.nanosec * 1e-9
+                p = {tf.child_frame_id: tf.transform for tf in m.transforms}
+                pos = np.array([[p[d].translation.x, p[d].translation.y, p[d].translation.z]
                                 for d in scorer.drones])
-                quat = np.array([[p[d].orientation.x, p[d].orientation.y, p[d].orientation.z,
-                                  p[d].orientation.w] for d in scorer.drones])
+                quat = np.array([[p[d].rotation.x, p[d].rotation.y, p[d].rotation.z,
+                                  p[d].rotation.w] for d in scorer.drones])
                 scorer.poses(t, pos, quat)
                 if scorer.over(t):
                     out.append(dict(scorer.score(t).as_dict(), graph=graph.name,
@@ -156,7 +157,7 @@ def test_replayed_session_reproduces_every_trial_result(session, tmp_path):
     _wait_log(session, 'referee', 'scoring only', 60)
     session.group.start('replay', [
         executable('astop_sim', 'replay'), str(bag), '-r', '3', '--exclude-topics',
-        '/trial_result', '--wait-for-subscriber', '/trial', '--wait-for-subscriber', '/poses'])
+        '/trial_result', '--wait-for-subscriber', '/trial', '--wait-for-subscriber', '/tf'])
     offline = {row['trial_id']: row for row in _offline_rows(bag)}
     rows = session.wait_results(replayed, len(offline), 90)
     assert session.group.wait('replay', 30) == 0, session.group.log('replay')

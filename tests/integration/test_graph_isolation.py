@@ -1,7 +1,8 @@
 """
 No inter-agent topics (checked on the live ROS graph).
 
-A drone reads only /trial and its own pose, and writes only its own setpoints and decision.
+A drone reads only /trial, /trial_result and its own pose, writes only its own setpoints and
+decision, and calls only its own robot's services (never all/).
 """
 
 import time
@@ -16,10 +17,11 @@ pytestmark = pytest.mark.integration
 INFRASTRUCTURE = {'/rosout', '/parameter_events', '/clock'}
 
 
-def _endpoints(node: Node, name: str) -> tuple[set[str], set[str]]:
+def _endpoints(node: Node, name: str) -> tuple[set[str], set[str], set[str]]:
     pubs = {t for t, _ in node.get_publisher_names_and_types_by_node(name, '/')}
     subs = {t for t, _ in node.get_subscriber_names_and_types_by_node(name, '/')}
-    return pubs, subs
+    clients = {t for t, _ in node.get_client_names_and_types_by_node(name, '/')}
+    return pubs, subs, clients
 
 
 def test_drones_never_touch_another_drones_topics(session):
@@ -31,29 +33,31 @@ def test_drones_never_touch_another_drones_topics(session):
     rclpy.init(context=context, domain_id=session.domain_id)
     observer = rclpy.create_node('graph_observer', context=context)
     try:
-        expected = {d: ({f'/{d}/cmd_position', f'/{d}/decision'}, {'/trial', f'/{d}/pose'})
-                    for d in drones}
+        services = ('takeoff', 'land', 'go_to', 'notify_setpoints_stop')
+        expected = {d: ({f'/{d}/cmd_position', f'/{d}/cmd_full_state', f'/{d}/decision'},
+                        {'/trial', '/trial_result', f'/{d}/pose'},
+                        {f'/{d}/{s}' for s in services}) for d in drones}
         deadline = time.monotonic() + 60
         seen = {}
         while time.monotonic() < deadline:
             names = set(observer.get_node_names())
             if set(drones) <= names:
                 seen = {d: _endpoints(observer, d) for d in drones}
-                if all(expected[d][0] <= seen[d][0] and expected[d][1] <= seen[d][1]
-                       for d in drones):
+                if all(all(e <= s for e, s in zip(expected[d], seen[d])) for d in drones):
                     break
             time.sleep(0.2)
         else:
             raise AssertionError(f'drone endpoints not discovered in 60 s: {seen}\n'
                                  + session.logs())
         for d in drones:
-            pubs, subs = seen[d]
-            others = [o for o in drones if o != d]
-            for topic in pubs | subs:
+            pubs, subs, clients = seen[d]
+            others = [o for o in drones if o != d] + ['all']
+            for topic in pubs | subs | clients:
                 assert not any(topic.startswith(f'/{o}/') for o in others), (
-                    f'{d} uses {topic}, a topic of another drone')
+                    f'{d} uses {topic}, a topic or service of another drone or of all/')
             assert pubs - INFRASTRUCTURE == expected[d][0], f'{d} publishes {pubs}'
             assert subs - INFRASTRUCTURE == expected[d][1], f'{d} subscribes {subs}'
+            assert clients == expected[d][2], f'{d} calls {clients}'
     finally:
         observer.destroy_node()
         rclpy.shutdown(context=context)

@@ -47,7 +47,9 @@ class _Pilot:
 
 
 def test_nan_and_out_of_geofence_setpoints_are_rejected(session):
-    session.world('fig3', rtf=1.0)
+    # Without the commander watchdog: rejected setpoints are no setpoints, and with it the
+    # drone would level off after 0.5 s of them (tests/integration/test_server.py).
+    session.world('fig3', rtf=1.0, commander_watchdog=False)
     pilot = _Pilot(session.domain_id)
     try:
         deadline = time.monotonic() + 30

@@ -2,6 +2,7 @@
 
 from astop_sim.processes import executable
 import pytest
+import yaml
 
 pytestmark = pytest.mark.integration
 
@@ -22,8 +23,6 @@ def test_drone_refuses_a_policy_of_another_graph(session):
 
 
 def test_drone_refuses_a_policy_whose_graph_changed(session, tmp_path):
-    import yaml
-
     data = yaml.safe_load((session.policy('fig3', 'SP', 0).parents[2]
                            / 'src/astop_policy/graphs/fig3.yaml').read_text())
     data['nodes'][2]['value'] = 1.65
@@ -40,19 +39,37 @@ def test_drone_refuses_a_corrupt_policy_file(session, tmp_path):
     _fails(session, 'cf0', 'bad.json: not valid JSON')
 
 
-def test_world_refuses_duplicate_start_nodes(session):
-    session.world('fig3', drones=['cf0', 'cf1'], starts=[0, 0])
-    _fails(session, 'world', 'duplicate start node(s) [0]')
+def _fleet(tmp_path, robots: dict) -> str:
+    path = tmp_path / 'crazyflies.yaml'
+    path.write_text(yaml.safe_dump({'fileversion': 3, 'robots': {
+        name: {'enabled': True, 'uri': f'radio://0/80/2M/E7E7E7E70{k}',
+               'initial_position': list(position), 'type': 'cf21'}
+        for k, (name, position) in enumerate(robots.items())}}))
+    return str(path)
 
 
-def test_world_refuses_a_start_that_is_a_location(session):
-    session.world('fig3', drones=['cf0', 'cf1'], starts=[0, 3])
-    _fails(session, 'world', 'node 3 of graph', 'is a location, not a start node')
+def test_world_refuses_two_robots_on_one_start_node(session, tmp_path):
+    session.world('fig3', crazyflies_yaml=_fleet(tmp_path, {'cf0': (0.0, 0.0, 0.0),
+                                                            'cf1': (0.0, 0.01, 0.0)}))
+    _fails(session, 'world', 'robots cf0 and cf1 both start on node 0')
 
 
-def test_world_refuses_bad_drone_names(session):
-    session.world('fig3', drones=['cf0', 'cf-1'])
-    _fails(session, 'world', "'cf-1' is not a valid drone name")
+def test_world_refuses_a_robot_that_is_not_on_a_start_node(session, tmp_path):
+    session.world('fig3', crazyflies_yaml=_fleet(tmp_path, {'cf0': (0.0, 0.0, 0.0),
+                                                            'cf1': (1.75, 0.75, 0.0)}))
+    _fails(session, 'world', 'robot cf1: initial_position (1.75, 0.75, 0) m is on no start node',
+           'the nearest is node')
+
+
+def test_world_refuses_bad_robot_names(session, tmp_path):
+    session.world('fig3', crazyflies_yaml=_fleet(tmp_path, {'cf0': (0.0, 0.0, 0.0),
+                                                            'cf-1': (3.5, 0.0, 0.0)}))
+    _fails(session, 'world', 'robots.cf-1: a robot name is a letter')
+
+
+def test_world_refuses_an_unknown_parameter(session):
+    session.world('fig3', real_time_factr=2.0)
+    _fails(session, 'world', 'unknown parameter(s) of crazyflie_server: real_time_factr')
 
 
 def test_world_refuses_an_invalid_graph_file(session, tmp_path):
@@ -65,4 +82,4 @@ def test_world_refuses_an_invalid_graph_file(session, tmp_path):
 def test_bad_ros_arguments_are_one_line(session):
     session.group.start('world', [executable('astop_sim', 'world'), '--ros-args', '-p',
                                   'real_time_factor:='])
-    _fails(session, 'world', 'world: error:')
+    _fails(session, 'world', 'crazyflie_server: error:')

@@ -31,11 +31,6 @@ _domains = itertools.count()
 Start = Callable[..., subprocess.Popen]
 
 
-def fresh_domain() -> str:
-    """Return a ROS_DOMAIN_ID (1-100) for one test, derived from the pid."""
-    return str(1 + (os.getpid() * 7 + next(_domains)) % 100)
-
-
 def ros2(*args: str, env: dict, timeout: float = 30.0) -> subprocess.CompletedProcess:
     """Run ``ros2 ARGS`` to completion (killed after ``timeout``) and capture its output."""
     return subprocess.run([ROS2, *args], env=env, capture_output=True, text=True,
@@ -148,7 +143,7 @@ def _prefix(root: Path, packages: list[str], files: dict[str, tuple[str, int]]) 
 
 
 @pytest.fixture
-def fake_env(tmp_path: Path) -> dict:
+def fake_env(tmp_path: Path, domain_id: int) -> dict:
     """Environment whose AMENT_PREFIX_PATH holds two fake prefixes, ``b`` before ``a``."""
     script = '#!/bin/sh\necho {}\n'
     a = _prefix(tmp_path / 'a', ['fakepkg', 'shadowed'], {
@@ -165,7 +160,8 @@ def fake_env(tmp_path: Path) -> dict:
     b = _prefix(tmp_path / 'b', ['shadowed', 'empty_pkg'], {
         'lib/shadowed/who': (script.format('b'), 0o755),
     })
-    env = dict(os.environ, AMENT_PREFIX_PATH=f'{b}{os.pathsep}{a}', ROS_DOMAIN_ID=fresh_domain())
+    env = dict(os.environ, AMENT_PREFIX_PATH=f'{b}{os.pathsep}{a}',
+               ROS_DOMAIN_ID=str(domain_id))
     env.pop('FAKE_EXIT', None)
     env.pop('SHIM_PREFIX', None)
     return env
@@ -279,9 +275,9 @@ def test_csv_flattens_recursively() -> None:
 # ros2 topic / ros2 node against a live publisher
 
 @pytest.fixture
-def talker(start: Start) -> tuple[dict, str]:
+def talker(start: Start, domain_id: int) -> tuple[dict, str]:
     """Start talker_node.py on a fresh domain; return (environment, its namespace)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=fresh_domain())
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     namespace = f'/shim{os.getpid()}_{next(_domains)}'
     read_until(start([sys.executable, TALKER, namespace], env), 'ready', timeout=20)
     return env, namespace
@@ -348,8 +344,8 @@ def test_topic_echo_streams_until_sigterm_and_hz_until_sigint(talker: tuple[dict
     assert hz.wait(timeout=10) == signal.SIGINT  # ros2cli's exit code after Ctrl-C
 
 
-def test_topic_echo_of_an_unpublished_topic_fails_bounded() -> None:
-    domain = fresh_domain()
+def test_topic_echo_of_an_unpublished_topic_fails_bounded(domain_id: int) -> None:
+    domain = str(domain_id)
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     began = time.monotonic()
     result = ros2('topic', 'echo', '/shim_nothing_here', '--spin-time', '1', env=env)

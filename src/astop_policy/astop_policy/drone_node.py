@@ -2,39 +2,65 @@
 ``ros2 run astop_policy drone``: one drone flying the choice of its offline policy.
 
 The node loads its policy file(s) at start-up, validated against the graph, and refuses to
-start on a graph whose fingerprint differs from a policy's. It subscribes to the trial
-announcements (/trial) and to its own pose (/<drone>/pose), and publishes only its own
-setpoints (/<drone>/cmd_position) and decision (/<drone>/decision). It never reads another
-drone's topics: it coordinates with nobody, by design (zero-shot coordination).
+start on a graph whose fingerprint differs from a policy's. It speaks only Crazyswarm2's
+protocol to its own robot, so it flies unchanged on the PyBullet world, on Crazyswarm2's
+simulator or on real Crazyflies: it calls ``/<drone>/takeoff``, ``/<drone>/go_to``,
+``/<drone>/land`` and ``/<drone>/notify_setpoints_stop`` (never ``all/``), streams
+``/<drone>/cmd_position`` or ``/<drone>/cmd_full_state`` (``command_mode``), and reads its own
+position from ``/<drone>/pose`` or from ``/tf`` (``pose_source``; it keeps only its own
+transform). It reads no other drone's topics: it coordinates with nobody, by design
+(zero-shot coordination). Besides, it subscribes to the trial announcements (/trial) and
+publishes its decision (/<drone>/decision).
 
 On a Trial that lists it, it publishes its Decision (the location its policy chose for its
-seat and the graph path to it), takes off to its cruise height, flies the path's waypoints
-within its speed limit, and lands (or hovers) on the goal.
+seat and the graph path to it) and flies the :class:`~astop_policy.flight.Mission`: take-off,
+the path, then, at the goal or at the trial's timeout, ``notify_setpoints_stop`` and ``land``
+(or ``go_to`` to hover). Service calls are made one after the other, each after the previous
+one was answered. With ``return_home`` (backends that cannot be reset, such as Crazyswarm2's
+simulator and real Crazyflies) it flies back to its start node once the referee has published
+the trial's result, with high-level commands at a cruise height of its own (``height`` plus
+``home_spacing`` times seat + 1), so that drones flying home never meet at one height. The
+node follows sim time by itself when a ``/clock`` is published (unless ``use_sim_time`` is
+given).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 import sys
 
-from astop_interfaces.msg import Decision, Trial
+from astop_interfaces.msg import Decision, Trial, TrialResult
 from astop_policy.core.errors import AstopError
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy, Policy
-from astop_policy.flight import FlightConfig, FlightPlan, ON_GOAL
-from astop_policy.rosutil import (declare_parameters, drone_topic, FRAME_ID, LATCHED_QOS,
-                                  node_main, Param, ROBOT_POSE_QOS, SETPOINT_QOS,
+from astop_policy.flight import Action, COMMAND_MODES, FlightConfig, Mission, ON_GOAL
+from astop_policy.rosutil import (declare_parameters, drone_topic, follow_sim_time, FRAME_ID,
+                                  LATCHED_QOS, node_main, Param, RESULT_QOS, ROBOT_POSE_QOS,
+                                  SETPOINT_QOS, TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC,
                                   TRIAL_TOPIC)
-from crazyflie_interfaces.msg import Position
+from builtin_interfaces.msg import Duration
+from crazyflie_interfaces.msg import FullState, Position
+from crazyflie_interfaces.srv import GoTo, Land, NotifySetpointsStop, Takeoff
 from geometry_msgs.msg import Point, PoseStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from tf2_msgs.msg import TFMessage
+
+POSE_SOURCES = ('pose', 'tf')
+#: Longest wall time to wait for a service's answer before the next call goes out, s.
+CALL_TIMEOUT = 5.0
 
 
 def _name_ok(value: str) -> str | None:
     if value and not all(c.isalnum() or c == '_' for c in value):
-        return f'{value!r} is not a valid topic name component (letters, digits, _)'
+        return f'{value[:40]!r} is not a valid topic name component (letters, digits, _)'
     return None
+
+
+def _one_of(choices: tuple[str, ...]):  # noqa: ANN202
+    return lambda v: None if v in choices else f'must be one of {choices}, got {v[:40]!r}'
 
 
 PARAMS = (
@@ -49,12 +75,23 @@ PARAMS = (
     Param('graph', '', "Graph file or shipped graph name (default: the policies' graph)",
           read_only=True),
     Param('height', 1.0, 'Cruise height, m', low=0.2, high=3.0),
-    Param('speed', 0.8, 'Setpoint speed along the path, m/s', low=0.05, high=1.0),
-    Param('vertical_speed', 0.5, 'Setpoint speed of take-off and landing, m/s', low=0.05,
+    Param('speed', 0.8, 'Speed along the path, m/s', low=0.05, high=1.0),
+    Param('vertical_speed', 0.5, 'Mean speed of take-off and landing, m/s', low=0.05,
           high=1.0),
-    Param('on_goal', 'land', "On the goal: 'land' or 'hover'",
-          check=lambda v: None if v in ON_GOAL else f'must be one of {ON_GOAL}, got {v!r}'),
-    Param('setpoint_rate', 20.0, 'Setpoint stream rate, Hz of sim time', low=1.0, high=200.0),
+    Param('on_goal', 'land', "On the goal: 'land' or 'hover'", check=_one_of(ON_GOAL)),
+    Param('command_mode', 'position', "How the path is flown: 'position' (cmd_position "
+          "stream), 'full_state' (cmd_full_state stream with velocity feed-forward) or "
+          "'go_to' (one high-level go_to per waypoint)", read_only=True,
+          check=_one_of(COMMAND_MODES)),
+    Param('pose_source', 'pose', "Where the drone reads its own position: 'pose' "
+          "(/<drone>/pose) or 'tf' (/tf, world -> <drone>)", read_only=True,
+          check=_one_of(POSE_SOURCES)),
+    Param('return_home', False, 'After each trial, fly back to the start node (backends that '
+          'cannot be reset)', read_only=True),
+    Param('home_spacing', 0.4, 'Flying home: cruise height is height + home_spacing * (seat + '
+          '1), m', read_only=True, low=0.3, high=1.0),
+    Param('setpoint_rate', 20.0, 'Setpoint stream rate, Hz (of sim time on a simulator)',
+          low=1.0, high=200.0),
 )
 
 
@@ -64,6 +101,7 @@ class DroneNode(Node):
     def __init__(self, **kwargs) -> None:  # noqa: ANN003
         super().__init__('drone', **kwargs)
         p = declare_parameters(self, PARAMS)
+        self.p = p
         namespace = self.get_namespace().strip('/').split('/')[-1]
         self.drone = p['drone'] or namespace or self.get_name()
         self.seat = int(p['seat'])
@@ -80,44 +118,76 @@ class DroneNode(Node):
                 raise AstopError(f'{f}: policy {policy.policy_id} has {policy.n_seats} seats; '
                                  f'this drone plays seat {self.seat}')
             self.policies[policy.policy_id] = policy
-        self.setpoints = self.create_publisher(Position, drone_topic(self.drone, 'cmd_position'),
-                                               SETPOINT_QOS)
-        self.decisions = self.create_publisher(Decision, drone_topic(self.drone, 'decision'),
-                                               LATCHED_QOS)
+        topic = lambda name: drone_topic(self.drone, name)  # noqa: E731
+        self.positions = self.create_publisher(Position, topic('cmd_position'), SETPOINT_QOS)
+        self.full_states = self.create_publisher(FullState, topic('cmd_full_state'),
+                                                 SETPOINT_QOS)
+        self.decisions = self.create_publisher(Decision, topic('decision'), LATCHED_QOS)
+        self.commands = {
+            'takeoff': self.create_client(Takeoff, topic('takeoff')),
+            'land': self.create_client(Land, topic('land')),
+            'go_to': self.create_client(GoTo, topic('go_to')),
+            'notify_setpoints_stop': self.create_client(NotifySetpointsStop,
+                                                        topic('notify_setpoints_stop')),
+        }
         self.create_subscription(Trial, TRIAL_TOPIC, self.on_trial, LATCHED_QOS)
-        self.create_subscription(PoseStamped, drone_topic(self.drone, 'pose'), self.on_pose,
-                                 ROBOT_POSE_QOS)
+        if p['return_home'] and p['on_goal'] != 'land':
+            raise AstopError('parameter return_home: needs on_goal land')
+        self.create_subscription(TrialResult, TRIAL_RESULT_TOPIC, self.on_result, RESULT_QOS)
+        self.home = self.graph.node[self.graph.agents[self.seat]]
+        self.homing = False
+        if p['pose_source'] == 'tf':
+            self.create_subscription(TFMessage, TF_TOPIC, self.on_tf, TF_QOS)
+        else:
+            self.create_subscription(PoseStamped, topic('pose'), self.on_pose, ROBOT_POSE_QOS)
         self.position: tuple[float, float, float] | None = None
-        self.plan: FlightPlan | None = None
+        self.mission: Mission | None = None
         self.trial_id: int | None = None
-        self.last_tick: float | None = None
-        self.deadline = 0.0
+        self.calls: collections.deque[Action] = collections.deque()
+        self.call = None
+        self.call_since = 0.0
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.sim_time = follow_sim_time(self)
         self.timer = self.create_timer(1.0 / p['setpoint_rate'], self.on_tick)
         self.get_logger().info(
             f"drone {self.drone}, seat {self.seat}, graph '{self.graph.name}' "
-            f'({self.graph.fingerprint[:12]}), policies: {", ".join(self.policies)}')
+            f'({self.graph.fingerprint[:12]}), {p["command_mode"]} commands, pose from '
+            f'{p["pose_source"]}, policies: {", ".join(self.policies)}')
 
-    def _param(self, name: str):  # noqa: ANN202
-        return self.get_parameter(name).value
+    def now(self) -> float:
+        """Return the node's time, s (sim time when it follows /clock)."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
+    # ------------------------------------------------------------------ subscriptions
     def on_pose(self, msg: PoseStamped) -> None:
         """Keep the latest measured position (world frame, m)."""
         p = msg.pose.position
         self.position = (p.x, p.y, p.z)
 
+    def on_tf(self, msg: TFMessage) -> None:
+        """Keep this drone's own transform world -> <drone>; every other one is dropped."""
+        for t in msg.transforms:
+            if t.child_frame_id == self.drone and t.header.frame_id.lstrip('/') == FRAME_ID:
+                v = t.transform.translation
+                self.position = (v.x, v.y, v.z)
+
     def on_trial(self, msg: Trial) -> None:
         """Decide and start flying when a new trial lists this drone."""
         if msg.trial_id == self.trial_id:
             return
+        self.sim_time.check()
         self.trial_id = msg.trial_id
-        self.plan = None
+        self.mission = None
+        self.homing = False
+        self.calls.clear()
+        self.call = None
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self.deadline = stamp + msg.timeout if msg.timeout > 0 else math.inf
+        deadline = stamp + msg.timeout if msg.timeout > 0 else math.inf
+        log = self.get_logger()
         if self.drone not in msg.drones:
-            self.get_logger().info(f'trial {msg.trial_id}: not taking part')
+            log.info(f'trial {msg.trial_id}: not taking part')
             return
         i = list(msg.drones).index(self.drone)
-        log = self.get_logger()
         if msg.graph_fingerprint != self.graph.fingerprint:
             log.error(f'trial {msg.trial_id} is on graph {msg.graph_fingerprint[:12]}, but this '
                       f'drone flies {self.graph.name} ({self.graph.fingerprint[:12]}); not '
@@ -133,11 +203,11 @@ class DroneNode(Node):
             wanted = next(iter(self.policies))
         policy = self.policies.get(wanted)
         if policy is None:
-            log.error(f'trial {msg.trial_id} asks for policy {wanted!r}, which this drone has '
-                      f'not loaded ({", ".join(self.policies)}); not flying')
+            log.error(f'trial {msg.trial_id} asks for policy {wanted[:80]!r}, which this drone '
+                      f'has not loaded ({", ".join(self.policies)}); not flying')
             return
         choice = policy.choice(self.seat)
-        height = float(self._param('height'))
+        p = self.p
         decision = Decision()
         decision.header.stamp = self.get_clock().now().to_msg()
         decision.header.frame_id = FRAME_ID
@@ -148,43 +218,138 @@ class DroneNode(Node):
         decision.seat = self.seat
         decision.location = choice.location
         decision.path = list(choice.path)
-        decision.waypoints = [Point(x=self.graph.node[v].x, y=self.graph.node[v].y, z=height)
-                              for v in choice.path]
+        decision.waypoints = [Point(x=self.graph.node[v].x, y=self.graph.node[v].y,
+                                    z=float(p['height'])) for v in choice.path]
         self.decisions.publish(decision)
-        config = FlightConfig(height=height, speed=float(self._param('speed')),
-                              vertical_speed=float(self._param('vertical_speed')),
-                              on_goal=str(self._param('on_goal')))
-        # Fly from the seat's start node, where the world put the drone for the trial: the
-        # latest pose may still be where the previous trial ended.
+        config = FlightConfig(height=float(p['height']), speed=float(p['speed']),
+                              vertical_speed=float(p['vertical_speed']),
+                              on_goal=str(p['on_goal']), command_mode=str(p['command_mode']))
+        # Fly from the seat's start node, where the robot is for the trial: the latest pose
+        # may still be where the previous trial ended.
         start = self.graph.node[choice.path[0]]
         waypoints = [(self.graph.node[v].x, self.graph.node[v].y) for v in choice.path[1:]]
-        self.plan = FlightPlan((start.x, start.y), waypoints, config)
+        self.mission = Mission((start.x, start.y), waypoints, config, deadline)
         self.position = None
-        self.last_tick = None
         log.info(f'trial {msg.trial_id}: {policy.algorithm} policy {policy.policy_id} picks '
                  f'location {choice.location} for seat {self.seat}, path {list(choice.path)}')
 
+    def on_result(self, msg: TrialResult) -> None:
+        """
+        End the flight when the referee has ended this drone's trial; with return_home, fly home.
+
+        A flight still under way ends where the drone is, as at the trial's timeout.
+        """
+        if msg.trial_id != self.trial_id or self.drone not in msg.drones or self.homing:
+            return
+        if self.mission is not None and not self.mission.done:
+            self.mission.end()
+            return  # once it has landed, on_tick comes back here for the way home
+        if not self.p['return_home']:
+            return
+        self._fly_home(msg.trial_id)
+
+    def _fly_home(self, trial_id: int) -> None:
+        log = self.get_logger()
+        if self.position is None:
+            log.error(f'trial {trial_id}: no pose; cannot fly home')
+            return
+        x, y, _ = self.position
+        if math.hypot(x - self.home.x, y - self.home.y) <= 0.05:
+            return
+        p = self.p
+        config = FlightConfig(height=float(p['height']) + p['home_spacing'] * (self.seat + 1),
+                              speed=float(p['speed']), vertical_speed=float(p['vertical_speed']),
+                              on_goal='land', command_mode='go_to')
+        self.calls.clear()
+        self.call = None
+        self.mission = Mission((x, y), [(self.home.x, self.home.y)], config)
+        self.homing = True
+        log.info(f'trial {trial_id}: flying home to start node {self.home.id} at '
+                 f'{config.height:g} m')
+
+    # ------------------------------------------------------------------ flying
     def on_tick(self) -> None:
-        """Stream the next setpoint of the plan (stops once the plan is done)."""
-        if self.plan is None:
+        """Step the mission; publish its setpoints and make its service calls in order."""
+        mission = self.mission
+        if mission is None:
             return
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if now > self.deadline:
-            self.get_logger().warning(f'trial {self.trial_id}: timed out in phase '
-                                      f'{self.plan.phase()}; holding the last setpoint')
-            self.plan = None
+        for action in mission.step(self.now(), self.position):
+            if action.kind in ('position', 'full_state'):
+                self._publish(action)
+            else:
+                self.calls.append(action)
+        self._next_call()
+        if mission.done and not self.calls and self.call is None:
+            log = self.get_logger()
+            if mission.failed:
+                log.error(f'trial {self.trial_id}: {mission.failed}')
+            elif self.homing:
+                log.info(f'trial {self.trial_id}: back on start node {self.home.id}')
+            elif mission.ended:
+                log.info(f'trial {self.trial_id}: the referee ended the trial; ended the flight '
+                         'where it was')
+            elif mission.timed_out:
+                log.warning(f'trial {self.trial_id}: timed out; ended the flight where it was')
+            else:
+                log.info(f'trial {self.trial_id}: {mission.config.on_goal} on goal')
+            self.mission = None
+            if mission.ended and self.p['return_home'] and not self.homing:
+                self._fly_home(self.trial_id)
+
+    def _publish(self, action: Action) -> None:
+        stamp = self.get_clock().now().to_msg()
+        x, y, z = action.position
+        if action.kind == 'position':
+            msg = Position(x=float(x), y=float(y), z=float(z), yaw=0.0)
+            msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
+            self.positions.publish(msg)
             return
-        dt = 0.0 if self.last_tick is None else now - self.last_tick
-        self.last_tick = now
-        x, y, z = self.plan.advance(dt, self.position)
-        msg = Position()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = FRAME_ID
-        msg.x, msg.y, msg.z, msg.yaw = float(x), float(y), float(z), 0.0
-        self.setpoints.publish(msg)
-        if self.plan.done:
-            self.get_logger().info(f'trial {self.trial_id}: {self.plan.config.on_goal} on goal')
-            self.plan = None
+        msg = FullState()
+        msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+        msg.pose.orientation.w = 1.0
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = action.velocity
+        self.full_states.publish(msg)
+
+    def _next_call(self) -> None:
+        """Send the next queued service call once the previous one was answered."""
+        if self.call is not None:
+            if self.call.done():
+                self.call = None
+            elif self.wall.now().nanoseconds * 1e-9 - self.call_since > CALL_TIMEOUT:
+                self.get_logger().error(f'trial {self.trial_id}: no answer from the server '
+                                        f'within {CALL_TIMEOUT:g} s; going on')
+                self.call = None
+            else:
+                return
+        if not self.calls:
+            return
+        action = self.calls.popleft()
+        client = self.commands[action.kind]
+        if not client.service_is_ready():
+            self.get_logger().error(f'trial {self.trial_id}: {client.srv_name} is not served '
+                                    '(is the Crazyswarm2 server running?)',
+                                    throttle_duration_sec=2.0)
+        x, y, z = action.position
+        duration = _duration(action.duration)
+        if action.kind == 'takeoff':
+            request = Takeoff.Request(group_mask=0, height=float(z), duration=duration)
+        elif action.kind == 'land':
+            request = Land.Request(group_mask=0, height=float(z), duration=duration)
+        elif action.kind == 'go_to':
+            request = GoTo.Request(group_mask=0, relative=False,
+                                   goal=Point(x=float(x), y=float(y), z=float(z)), yaw=0.0,
+                                   duration=duration)
+        else:
+            request = NotifySetpointsStop.Request(
+                group_mask=0, remain_valid_millisecs=int(round(action.duration * 1000)))
+        self.call = client.call_async(request)
+        self.call_since = self.wall.now().nanoseconds * 1e-9
+
+
+def _duration(seconds: float) -> Duration:
+    sec = int(math.floor(seconds))
+    return Duration(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
 
 
 def main(args: list[str] | None = None) -> int:

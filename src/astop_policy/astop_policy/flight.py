@@ -1,24 +1,47 @@
 """
-ROS-free flight plan of one drone: take off, fly the graph path, land or hover on the goal.
+ROS-free flight of one drone in one trial, in Crazyswarm2's commands.
 
-The plan is a 3-D polyline in the world frame (metres): the start on the ground, the start at
-cruise height, every waypoint of the graph path at cruise height, then (landing) the goal on
-the ground. A setpoint "carrot" moves along it at the speed limit; it waits when the drone
-lags more than ``max_lag`` behind, so the onboard position controller is never asked to
-jump. The last setpoint of a landing plan has z = 0, which the world's landing rule turns
-into a touchdown with motors off.
+A :class:`Mission` flies a graph path: ``takeoff`` to cruise height over the start node (the
+high-level commander), the path's waypoints at cruise height, then ``land`` on the goal or
+hover over it. At the goal, or at the trial's deadline wherever the drone is, it ends the
+flight the way Crazyswarm2 wants it ended: after low-level setpoints, ``notify_setpoints_stop``
+then ``land`` (or ``go_to`` to hover); it never just stops streaming, which on a real
+Crazyflie makes the commander watchdog cut the motors.
+
+The path is flown in one of three command modes (:data:`COMMAND_MODES`):
+
+* ``position``: a stream of ``cmd_position`` setpoints, a "carrot" moving along the path at the
+  speed limit;
+* ``full_state``: the same carrot as ``cmd_full_state``, with its velocity as feed-forward;
+* ``go_to``: one high-level ``go_to`` per waypoint, each planned to peak at the speed limit.
+
+No phase is ever skipped, whatever the clock does: the take-off is confirmed by the measured
+position before the drone cruises, each waypoint and the goal are reached by the measured
+position before the next step, the landing ends at measured touchdown, and a carrot never
+moves more than ``max_lag`` ahead of the measured drone nor more than one tick's worth
+(``max_tick``) per step, so a jump of the clock cannot consume the path.
+
+:meth:`Mission.step` takes the time and the measured position and returns the
+:class:`Action` s to perform now; the drone node turns them into service calls and topics.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from astop_policy.core.errors import ConfigError
 import numpy as np
 
 ON_GOAL = ('land', 'hover')
+COMMAND_MODES = ('position', 'full_state', 'go_to')
+#: Peak speed of a rest-to-rest 7th-order move (the firmware's planner) over its mean speed.
+PEAK_OVER_MEAN = 35.0 / 16.0
+#: Height a landing plan descends to before the motors stop, m (Crazyswarm2's examples).
+LAND_HEIGHT = 0.04
+#: Below this measured height a landing drone has touched down, m.
+TOUCHDOWN_HEIGHT = 0.06
 
 
 @dataclasses.dataclass
@@ -28,13 +51,23 @@ class FlightConfig:
     height: float = 1.0
     """Cruise height above the ground, metres."""
     speed: float = 0.8
-    """Speed of the setpoint along the path, m/s (the onboard velocity limit is 1.0 m/s)."""
+    """Speed of the carrot along the path, m/s (the onboard velocity limit is 1.0 m/s)."""
     vertical_speed: float = 0.5
-    """Speed of the setpoint while taking off and landing, m/s."""
+    """Mean speed of take-off and landing, m/s: their duration is the height over it."""
     on_goal: str = 'land'
     """'land' (touch down on the goal, motors off) or 'hover' (stay at cruise height)."""
+    command_mode: str = 'position'
+    """How the path is flown: 'position', 'full_state' or 'go_to' (see the module)."""
     max_lag: float = 0.3
-    """The setpoint pauses while the drone is farther than this from it, metres."""
+    """The carrot never gets farther than this ahead of the measured drone, metres."""
+    tolerance: float = 0.05
+    """A waypoint, the goal and the take-off height are reached within this, metres."""
+    max_tick: float = 0.1
+    """Longest time one step moves the carrot on, s (a clock jump moves it no further)."""
+    command_timeout: float = 5.0
+    """Extra time after a planned move's duration before the drone gives up waiting, s."""
+    remain_valid: float = 1.0
+    """remain_valid_millisecs of notify_setpoints_stop, s."""
 
     def validate(self) -> 'FlightConfig':
         """
@@ -51,86 +84,213 @@ class FlightConfig:
                               f'{self.vertical_speed}')
         if self.on_goal not in ON_GOAL:
             raise ConfigError(f'on_goal must be one of {ON_GOAL}, got {self.on_goal!r}')
-        if not self.max_lag > 0.0:
-            raise ConfigError(f'max_lag must be > 0 m, got {self.max_lag}')
+        if self.command_mode not in COMMAND_MODES:
+            raise ConfigError(f'command_mode must be one of {COMMAND_MODES}, got '
+                              f'{self.command_mode!r}')
+        for name in ('max_lag', 'tolerance', 'max_tick', 'command_timeout', 'remain_valid'):
+            if not getattr(self, name) > 0.0:
+                raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         return self
 
 
-class FlightPlan:
-    """
-    The setpoint of a drone flying ``waypoints`` from ``start``.
+class Action(NamedTuple):
+    """One thing for the drone node to do: a service call or a setpoint."""
 
-    :param start: (x, y) of the start on the ground, metres.
+    kind: str
+    """'takeoff', 'go_to', 'land', 'notify_setpoints_stop', 'position' or 'full_state'."""
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Setpoint or goal, m (world frame); takeoff and land: (x, y, height)."""
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Velocity feed-forward of a full_state setpoint, m/s."""
+    duration: float = 0.0
+    """Duration of a planned move, s; remain_valid of notify_setpoints_stop, s."""
+
+
+#: Phases of a mission, in order.
+PHASES = ('takeoff', 'cruise', 'landing', 'done')
+
+
+class Mission:
+    """
+    The flight of one trial.
+
+    :param start: (x, y) of the start node, metres.
     :param waypoints: (x, y) of the path's nodes after the start, ending at the goal.
     :param config: how to fly.
+    :param deadline: time after which the flight ends where the drone is, s (inf: none).
     """
 
     def __init__(self, start: Sequence[float], waypoints: Sequence[Sequence[float]],
-                 config: FlightConfig) -> None:
+                 config: FlightConfig, deadline: float = math.inf) -> None:
         config.validate()
-        h = config.height
-        points = [(start[0], start[1], 0.0), (start[0], start[1], h)]
-        points += [(float(x), float(y), h) for x, y in waypoints]
-        if config.on_goal == 'land':
-            points.append((points[-1][0], points[-1][1], 0.0))
-        self.points = np.array(points, dtype=float)
-        segments = np.diff(self.points, axis=0)
-        lengths = np.linalg.norm(segments, axis=1)
-        vertical = np.abs(segments[:, 2]) > 1e-9
-        self._speeds = np.where(vertical, config.vertical_speed, config.speed)
-        self._lengths = lengths
-        self._s = 0.0
-        self._total = float(lengths.sum())
         self.config = config
+        h = config.height
+        points = [(float(start[0]), float(start[1]), h)]
+        points += [(float(x), float(y), h) for x, y in waypoints]
+        self.points = np.array(points, dtype=float)
+        self._lengths = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        self._ends = np.cumsum(self._lengths)
+        self._s = 0.0
+        self.deadline = deadline
+        self.phase = 'takeoff'
+        self.timed_out = False
+        self.ended = False
+        """The trial was ended from outside (:meth:`end`)."""
+        self.failed = ''
+        """Why the flight was given up ('' while it is fine)."""
+        self._sent = False
+        self._waiting_since: float | None = None
+        self._waypoint = 1
+        self._last: float | None = None
+        self.carrot = self.points[0].copy()
+
+    # ----------------------------------------------------------------------------- geometry
+    @property
+    def goal(self) -> np.ndarray:
+        """Return the goal at cruise height, m."""
+        return self.points[-1]
 
     @property
     def length(self) -> float:
-        """Length of the whole plan, metres."""
-        return self._total
+        """Return the length of the path at cruise height, m."""
+        return float(self._ends[-1]) if len(self._ends) else 0.0
 
+    def _at(self, s: float) -> np.ndarray:
+        if not len(self._lengths) or s <= 0:
+            return self.points[0].copy()
+        i = min(int(np.searchsorted(self._ends, s, side='right')), len(self._lengths) - 1)
+        before = self._ends[i] - self._lengths[i]
+        frac = 1.0 if self._lengths[i] == 0 else min(1.0, (s - before) / self._lengths[i])
+        return self.points[i] + frac * (self.points[i + 1] - self.points[i])
+
+    def _direction(self, s: float) -> np.ndarray:
+        if not len(self._lengths):
+            return np.zeros(3)
+        i = min(int(np.searchsorted(self._ends, s, side='right')), len(self._lengths) - 1)
+        d = self.points[i + 1] - self.points[i]
+        n = float(np.linalg.norm(d))
+        return d / n if n > 0 else np.zeros(3)
+
+    # ----------------------------------------------------------------------------- stepping
     @property
     def done(self) -> bool:
-        """Return True once the setpoint has reached the end of the plan."""
-        return self._s >= self._total - 1e-9
+        """Return True once the flight is over (landed, hovering on the goal, or given up)."""
+        return self.phase == 'done'
 
-    def _point(self, s: float) -> tuple[np.ndarray, int]:
-        edges = np.cumsum(self._lengths)
-        i = int(np.searchsorted(edges, s, side='right'))
-        if i >= len(self._lengths):
-            return self.points[-1].copy(), len(self._lengths) - 1
-        before = edges[i] - self._lengths[i]
-        frac = 0.0 if self._lengths[i] == 0 else (s - before) / self._lengths[i]
-        return self.points[i] + frac * (self.points[i + 1] - self.points[i]), i
+    def _fail(self, why: str) -> None:
+        self.failed = self.failed or why
 
-    def phase(self) -> str:
-        """'takeoff', 'cruise', 'landing' or 'done'."""
-        if self.done:
-            return 'done'
-        _, i = self._point(self._s)
-        if i == 0:
-            return 'takeoff'
-        if self.config.on_goal == 'land' and i == len(self._lengths) - 1:
-            return 'landing'
-        return 'cruise'
+    def _near(self, position: Sequence[float] | None, point: Sequence[float]) -> bool:
+        return position is not None and math.dist(position, point) <= self.config.tolerance
 
-    def advance(self, dt: float, position: Sequence[float] | None = None) -> np.ndarray:
+    def _stop(self, now: float, position: Sequence[float] | None, streaming: bool) -> list[Action]:
+        """End the flight here: notify (after streaming), then land or hover."""
+        cfg = self.config
+        out = [Action('notify_setpoints_stop', duration=cfg.remain_valid)] if streaming else []
+        here = tuple(float(v) for v in (position if position is not None else self.carrot))
+        if cfg.on_goal == 'land':
+            duration = max(here[2] - LAND_HEIGHT, 0.1) / cfg.vertical_speed
+            out.append(Action('land', (here[0], here[1], LAND_HEIGHT), duration=duration))
+            self.phase = 'landing'
+            self._waiting_since = now
+        else:
+            if streaming:
+                out.append(Action('go_to', (here[0], here[1], cfg.height), duration=1.0))
+            self.phase = 'done'
+        return out
+
+    def end(self) -> None:
+        """End the flight at the next step, where the drone is (as at the deadline)."""
+        self.ended = True
+        self.deadline = -math.inf
+
+    def step(self, now: float, position: Sequence[float] | None) -> list[Action]:
         """
-        Move the setpoint on by ``dt`` seconds and return it as (x, y, z), metres.
+        Advance the flight to time ``now`` given the measured position.
 
-        :param dt: time since the last call, seconds (>= 0).
-        :param position: the drone's measured position; the setpoint waits while the drone
-            is more than ``max_lag`` away from it. None skips that check.
+        :param now: time, s (the node's clock; sim time on a simulator).
+        :param position: measured (x, y, z), m, or None when no pose has arrived yet.
+        :returns: the actions to perform now, in order.
         """
-        current, i = self._point(self._s)
-        if position is not None and math.dist(current, position) > self.config.max_lag:
-            return current
-        remaining = max(0.0, dt)
-        while remaining > 0 and not self.done:
-            _, i = self._point(self._s)
-            edge_end = float(np.cumsum(self._lengths)[i])
-            step = min(remaining * self._speeds[i], edge_end - self._s)
-            if step <= 0:
-                break
-            self._s += step
-            remaining -= step / self._speeds[i]
-        return self._point(self._s)[0]
+        cfg = self.config
+        streaming = cfg.command_mode != 'go_to'
+        dt = 0.0 if self._last is None else min(max(now - self._last, 0.0), cfg.max_tick)
+        self._last = now
+        if self.phase == 'done':
+            return []
+        if self.phase in ('takeoff', 'cruise') and now >= self.deadline:
+            self.timed_out = not self.ended
+            cruising = self.phase == 'cruise'
+            if not self._sent and self.phase == 'takeoff':
+                self.phase = 'done'
+                return []
+            return self._stop(now, position, streaming and cruising)
+        if self.phase == 'takeoff':
+            return self._takeoff(now, position)
+        if self.phase == 'cruise':
+            return self._cruise_stream(now, dt, position) if streaming else \
+                self._cruise_go_to(now, position)
+        if self.phase == 'landing':
+            if position is not None and position[2] <= TOUCHDOWN_HEIGHT:
+                self.phase = 'done'
+            elif self._waiting_since is not None and now - self._waiting_since > (
+                    cfg.height / cfg.vertical_speed + cfg.command_timeout):
+                self._fail('no touchdown after the land command')
+                self.phase = 'done'
+        return []
+
+    def _takeoff(self, now: float, position: Sequence[float] | None) -> list[Action]:
+        cfg = self.config
+        duration = cfg.height / cfg.vertical_speed
+        if not self._sent:
+            self._sent = True
+            self._waiting_since = now
+            return [Action('takeoff', tuple(self.points[0]), duration=duration)]
+        if self._near(position, self.points[0]):
+            self.phase = 'cruise'
+            self._waiting_since = None
+            self._sent = False
+            return []
+        if now - self._waiting_since > duration + cfg.command_timeout:
+            self._fail('take-off not confirmed by the measured position')
+            return self._stop(now, position, streaming=False)
+        return []
+
+    def _cruise_stream(self, now: float, dt: float,
+                       position: Sequence[float] | None) -> list[Action]:
+        cfg = self.config
+        kind = cfg.command_mode
+        if self._s >= self.length - 1e-9 and self._near(position, self.goal):
+            return self._stop(now, position, streaming=True)
+        step = cfg.speed * dt
+        if position is not None:
+            ahead = math.dist(self.carrot, position)
+            step = max(0.0, min(step, cfg.max_lag - ahead))
+        step = min(step, self.length - self._s)
+        moving = step > 1e-12
+        self._s += step
+        self.carrot = self._at(self._s)
+        velocity = (tuple(float(v) for v in self._direction(self._s) * cfg.speed)
+                    if moving and kind == 'full_state' else (0.0, 0.0, 0.0))
+        return [Action(kind, tuple(float(v) for v in self.carrot), velocity)]
+
+    def _cruise_go_to(self, now: float, position: Sequence[float] | None) -> list[Action]:
+        cfg = self.config
+        target = self.points[self._waypoint] if self._waypoint < len(self.points) else self.goal
+        length = float(self._lengths[self._waypoint - 1]) if self._waypoint < len(
+            self.points) else 0.0
+        duration = max(PEAK_OVER_MEAN * length / cfg.speed, 0.5)
+        if not self._sent:
+            if self._waypoint >= len(self.points):
+                return self._stop(now, position, streaming=False)
+            self._sent = True
+            self._waiting_since = now
+            return [Action('go_to', tuple(float(v) for v in target), duration=duration)]
+        if self._near(position, target):
+            self._waypoint += 1
+            self._sent = False
+            return self._cruise_go_to(now, position)
+        if now - self._waiting_since > duration + cfg.command_timeout:
+            self._fail(f'waypoint {self._waypoint} not reached after its go_to')
+            return self._stop(now, position, streaming=False)
+        return []

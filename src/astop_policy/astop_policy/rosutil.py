@@ -17,6 +17,7 @@ from astop_policy.core.errors import AstopError, ConfigError
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+import rclpy.clock
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -33,6 +34,9 @@ CONTACTS_TOPIC = '/contacts'
 MARKERS_TOPIC = '/markers'
 DRONE_MARKERS_TOPIC = '/drone_markers'
 RESET_SERVICE = '/reset_world'
+TF_TOPIC = '/tf'
+CLOCK_TOPIC = '/clock'
+#: Crazyswarm2's world frame (ENU, z up) of every position.
 FRAME_ID = 'world'
 
 
@@ -63,6 +67,13 @@ POSE_QOS = qos_profile_sensor_data
 #: publishes it and crazyflie_py subscribes.
 ROBOT_POSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: A robot's status on /<name>/status: reliable, volatile, depth 10, as Crazyswarm2's server.
+STATUS_QOS = ROBOT_POSE_QOS
+#: /tf: reliable and volatile, as tf2_ros' TransformBroadcaster and TransformListener, with a
+#: deeper history than their 100 (1 s of 100 Hz frames at 10x real time), so that a referee that
+#: falls behind for a moment still gets every frame.
+TF_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Subscriptions to poses that must not drop frames when the publisher bursts (the referee):
 #: best effort like the publisher, with a queue deep enough for a second of frames.
 POSE_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -170,6 +181,61 @@ def declare_parameters(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(after_set)
     return values
+
+
+def parameter_overrides(node: Node) -> dict[str, Parameter]:
+    """
+    Return the parameter values given to ``node`` (command line, parameter files), by name.
+
+    rclpy keeps them in a private attribute; every node of the stack reads them only through
+    this function, e.g. to refuse an unknown parameter instead of ignoring it.
+    """
+    return dict(getattr(node, '_parameter_overrides', {}))
+
+
+class SimTimeFollower:
+    """
+    Makes a node follow sim time as soon as a ``/clock`` is published, unless told otherwise.
+
+    When ``use_sim_time`` was given (command line, parameter file), it is kept. Otherwise the
+    node checks every ``period`` s of wall time, and whenever :meth:`check` is called, whether
+    any node publishes ``/clock``, and from then on runs on sim time: on the PyBullet world or
+    Crazyswarm2's simulator, sim time; on real Crazyflies (no /clock), the system clock.
+
+    :param node: the node.
+    :param period: wall time between checks, s.
+    """
+
+    def __init__(self, node: Node, period: float = 0.5) -> None:
+        self.node = node
+        self.given = 'use_sim_time' in parameter_overrides(node)
+        self.timer = None
+        if not self.given:
+            wall = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+            self.timer = node.create_timer(period, self.check, clock=wall)
+            self.check()
+
+    @property
+    def following(self) -> bool:
+        """Return whether the node runs on sim time."""
+        return bool(self.node.get_parameter('use_sim_time').value)
+
+    def check(self) -> None:
+        """Switch to sim time if a /clock publisher has appeared (and nothing was given)."""
+        if self.given or self.following:
+            if self.timer is not None:
+                self.timer.cancel()
+            return
+        if self.node.count_publishers(CLOCK_TOPIC) > 0:
+            self.node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+            self.node.get_logger().info('/clock is published: following sim time')
+            if self.timer is not None:
+                self.timer.cancel()
+
+
+def follow_sim_time(node: Node, period: float = 0.5) -> SimTimeFollower:
+    """Return a :class:`SimTimeFollower` of ``node`` (it checks at once)."""
+    return SimTimeFollower(node, period)
 
 
 #: Raised by rclpy calls racing a shutdown (e.g. a publish after SIGINT).

@@ -1,10 +1,18 @@
 """
 ``ros2 run astop_sim crossplay``: zero-shot cross-play trials in simulation.
 
-For each graph it starts the world, one drone process per seat (each loaded, offline, with
+For each graph it starts the backend, one drone process per seat (each loaded, offline, with
 the policy files it may fly in that seat) and the referee, runs the trials, stops every
 process it started, and prints the paper's Table 2 (two drones on fig3) and Table 3 (three
 drones on fig5) computed in simulation.
+
+Backends (``--backend``): ``pybullet`` starts this project's PyBullet Crazyswarm2 server (the
+``world`` node) with a fleet file made from the graph; ``crazyswarm2`` uses a Crazyswarm2
+server that is already running on the ROS domain (Crazyswarm2's simulator, real Crazyflies, or
+a world started by hand), checks that its robots stand on the graph's start nodes, and starts
+only the drones and the referee; the referee then waits between trials for the drones to be
+back on their start nodes (they fly back by themselves, ``return_home``), instead of resetting
+a world.
 
 A *pairing* such as (SP, SP, ASTOP) is a multiset of learners; its trials cycle through the
 distinct seat arrangements of it ((SP, SP, ASTOP), (SP, ASTOP, SP), (ASTOP, SP, SP)), and
@@ -28,7 +36,9 @@ import time
 from typing import Sequence
 
 from astop_policy.core.errors import AstopError, ConfigError, run_command
-from astop_policy.core.graph import load_graph
+from astop_policy.core.graph import Graph, load_graph
+from astop_policy.flight import COMMAND_MODES
+from astop_sim.fleet import dump_fleet, fleet_for_graph, params_file, seats_of, SERVER_NODE
 from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
 import numpy as np
 import yaml
@@ -39,6 +49,7 @@ PAIRINGS = {
     'fig5': (('SP', 'SP', 'SP'), ('SP', 'SP', 'ASTOP'), ('SP', 'ASTOP', 'ASTOP'),
              ('ASTOP', 'ASTOP', 'ASTOP')),
 }
+BACKENDS = ('pybullet', 'crazyswarm2')
 PAPER = {('SP', 'SP'): 0.52, ('SP', 'ASTOP'): 0.92, ('ASTOP', 'ASTOP'): 0.84,
          ('SP', 'SP', 'SP'): 0.438, ('SP', 'SP', 'ASTOP'): 0.636,
          ('SP', 'ASTOP', 'ASTOP'): 0.746}
@@ -69,6 +80,17 @@ class CrossplayConfig:
     """Record bags: 'none', 'session' (one bag per graph) or 'trial' (one bag per trial)."""
     storage: str = 'mcap'
     """Bag storage: 'mcap' or 'sqlite3'."""
+    backend: str = 'pybullet'
+    """'pybullet' (start the PyBullet world) or 'crazyswarm2' (use a running Crazyswarm2
+    server)."""
+    command_mode: str = ''
+    """The drones' command_mode ('': position on pybullet, full_state on crazyswarm2, the only
+    low-level command Crazyswarm2's simulator takes)."""
+    pose_source: str = ''
+    """Where drones and referee read poses: 'pose' (/<drone>/pose and /poses) or 'tf' ('':
+    pose on pybullet, tf on crazyswarm2, whose simulator publishes only TF)."""
+    server_timeout: float = 30.0
+    """crazyswarm2 backend: wall time to wait for the server, s."""
 
     def validate(self) -> 'CrossplayConfig':
         """
@@ -89,7 +111,21 @@ class CrossplayConfig:
             raise ConfigError(f"storage must be 'mcap' or 'sqlite3', got {self.storage!r}")
         if not -1 <= self.domain_id <= 232:
             raise ConfigError(f'domain_id must be in 0..232 (or -1), got {self.domain_id}')
+        if self.backend not in BACKENDS:
+            raise ConfigError(f'backend must be one of {BACKENDS}, got {self.backend!r}')
+        if self.command_mode not in ('',) + COMMAND_MODES:
+            raise ConfigError(f'command_mode must be one of {COMMAND_MODES}, got '
+                              f'{self.command_mode!r}')
+        if self.pose_source not in ('', 'pose', 'tf'):
+            raise ConfigError(f"pose_source must be 'pose' or 'tf', got {self.pose_source!r}")
         return self
+
+    @property
+    def modes(self) -> tuple[str, str]:
+        """Return the drones' command_mode and pose_source for this backend."""
+        pybullet = self.backend == 'pybullet'
+        return (self.command_mode or ('position' if pybullet else 'full_state'),
+                self.pose_source or ('pose' if pybullet else 'tf'))
 
 
 def arrangements(pairing: Sequence[str]) -> list[tuple[str, ...]]:
@@ -145,13 +181,39 @@ def make_schedule(graph: str, config: CrossplayConfig, drones: list[str],
     return schedule, files
 
 
+def backend_fleet(graph: Graph, config: CrossplayConfig,
+                  env: dict[str, str]) -> tuple[list[str], bool]:
+    """
+    Return the robots of the session, by seat, and whether it runs on sim time.
+
+    pybullet: cf0, cf1, ... (the world is started with the graph's fleet file). crazyswarm2:
+    the robots of the running server, each on the start node of its seat.
+
+    :raises ConfigError: when the server's robots do not stand on the graph's start nodes.
+    """
+    if config.backend == 'pybullet':
+        return [f'cf{k}' for k in range(graph.n_agents)], True
+    from astop_sim.server_probe import probe_server
+
+    info = probe_server(int(env.get('ROS_DOMAIN_ID', '0') or 0), config.server_timeout)
+    seats = seats_of(info.robots, graph)
+    extra = sorted({r.name for r in info.robots} - set(seats))
+    if extra:
+        raise ConfigError(f'/{SERVER_NODE} serves robots that have no seat on graph '
+                          f"'{graph.name}': {', '.join(extra[:10])}")
+    return sorted(seats, key=seats.get), info.sim_time
+
+
 def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dict]:  # noqa: ANN001
     """Run every trial of one graph; return the referee's result rows."""
     graph = load_graph(graph_name)
     n = graph.n_agents
-    drones = [f'cf{i}' for i in range(n)]
     out = pathlib.Path(config.out) / graph_name
     out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    if config.domain_id >= 0:
+        env['ROS_DOMAIN_ID'] = str(config.domain_id)
+    drones, sim_time = backend_fleet(graph, config, env)
     rng = np.random.default_rng([config.seed, n])
     schedule, files = make_schedule(graph_name, config, drones, rng)
     schedule_file = out / 'schedule.yaml'
@@ -160,38 +222,47 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
     results_file = out / 'results.jsonl'
     if results_file.exists():
         results_file.unlink()
-    env = dict(os.environ)
-    if config.domain_id >= 0:
-        env['ROS_DOMAIN_ID'] = str(config.domain_id)
-    sim = {'use_sim_time': True}
+    command_mode, pose_source = config.modes
+    pybullet = config.backend == 'pybullet'
     timeout_wall = 60.0 + len(schedule) * (config.trial_timeout + 10.0) * (
-        1.0 if config.real_time_factor == 0 else max(1.0, 1.0 / config.real_time_factor))
+        1.0 if config.real_time_factor == 0 or not pybullet
+        else max(1.0, 1.0 / config.real_time_factor))
+    if not pybullet:
+        timeout_wall += len(schedule) * 120.0  # flying back home between trials
     with ProcessGroup(out / 'logs', env) as group:
-        group.start('world', [executable('astop_sim', 'world')] + ros_args({
-            'graph': graph_name, 'drones': drones,
-            'real_time_factor': float(config.real_time_factor)}))
+        if pybullet:
+            fleet = fleet_for_graph(graph, drones)
+            (out / 'crazyflies.yaml').write_text(dump_fleet(fleet))
+            params = out / 'crazyflie_server.params.yaml'
+            params.write_text(params_file(fleet, extra={
+                'graph': graph_name, 'real_time_factor': float(config.real_time_factor)}))
+            group.start('world', [executable('astop_sim', 'world'), '--ros-args',
+                                  '--params-file', str(params)])
         for seat, drone in enumerate(drones):
-            group.start(drone, [executable('astop_policy', 'drone')] + ros_args(dict(
-                sim, drone=drone, seat=seat,
-                policy_files=[str(p) for p in sorted(files[seat])]), {'__node': drone}))
+            group.start(drone, [executable('astop_policy', 'drone')] + ros_args({
+                'drone': drone, 'seat': seat, 'command_mode': command_mode,
+                'pose_source': pose_source, 'return_home': not pybullet,
+                'policy_files': [str(p) for p in sorted(files[seat])]}, {'__node': drone}))
         bag_path = ''
         if config.record != 'none':
             bag_path = str(out / ('bags/trial_{trial_id}' if config.record == 'trial'
                                   else 'bags/session'))
-            group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args(dict(
-                sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
-                split_by_trial=config.record == 'trial', storage=config.storage,
-                drones=drones)))
+            group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args({
+                'use_sim_time': sim_time,
+                'output': bag_path.replace('/trial_{trial_id}', '/trial'),
+                'split_by_trial': config.record == 'trial', 'storage': config.storage,
+                'drones': drones}))
             recorder = group.procs['recorder']
             wait_for(lambda: 'recording ' in group.log('recorder') or recorder.poll() is not None,
                      60.0, 'the recorder to subscribe')
             if recorder.poll() is not None:
                 raise AstopError(f'recorder exited with code {recorder.returncode}: '
                                  + group.log('recorder')[-2000:].strip())
-        group.start('referee', [executable('astop_sim', 'referee')] + ros_args(dict(
-            sim, graph=graph_name, drones=drones, schedule_file=str(schedule_file),
-            results_file=str(results_file), trial_timeout=float(config.trial_timeout),
-            bag_path=bag_path)))
+        group.start('referee', [executable('astop_sim', 'referee')] + ros_args({
+            'graph': graph_name, 'drones': drones, 'schedule_file': str(schedule_file),
+            'results_file': str(results_file), 'trial_timeout': float(config.trial_timeout),
+            'bag_path': bag_path, 'reset': pybullet,
+            'pose_source': 'poses' if config.pose_source == 'pose' else 'tf'}))
         start = time.monotonic()
         last = 0
         while True:
@@ -270,6 +341,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help='record bags: one per graph session, or one per trial')
     parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap',
                         help='bag storage (default: mcap)')
+    parser.add_argument('--backend', choices=BACKENDS, default='pybullet',
+                        help='pybullet: start the PyBullet world; crazyswarm2: use the '
+                        'Crazyswarm2 server running on the domain (its simulator or real '
+                        'Crazyflies) (default: %(default)s)')
+    parser.add_argument('--command-mode', choices=COMMAND_MODES, default='',
+                        help='how the drones fly their paths (default: position on pybullet, '
+                        'full_state on crazyswarm2)')
+    parser.add_argument('--pose-source', choices=['pose', 'tf'], default='',
+                        help='where drones and referee read poses (default: pose on pybullet, '
+                        'tf on crazyswarm2)')
     return parser
 
 
@@ -280,15 +361,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     config = CrossplayConfig(graphs=('fig3', 'fig5') if args.graph == 'both' else (args.graph,),
                              trials=trials, policies=args.policies, seed=args.seed,
                              real_time_factor=args.rtf, out=args.out, domain_id=args.domain_id,
-                             record=args.record, storage=args.storage)
+                             record=args.record, storage=args.storage, backend=args.backend,
+                             command_mode=args.command_mode, pose_source=args.pose_source)
 
     def session() -> int:
         config.validate()
         tables = []
         for graph_name in config.graphs:
+            where = (f'PyBullet world at real-time factor {config.real_time_factor:g}'
+                     if config.backend == 'pybullet' else 'the running Crazyswarm2 server')
             print(f'{graph_name}: {len(PAIRINGS[graph_name]) * trials} trials '
-                  f'({trials} per pairing), world at real-time factor '
-                  f'{config.real_time_factor:g}', flush=True)
+                  f'({trials} per pairing) on {where}, {config.modes[0]} commands, poses from '
+                  f'{config.modes[1]}', flush=True)
             start = time.monotonic()
             rows = run_session(graph_name, config, lambda s: print(s, flush=True))
             wall = time.monotonic() - start

@@ -9,8 +9,10 @@ Rules (docs/referee.md):
 
 * A drone *reached* location j when, at the end of the trial, its position is within the
   location's radius of j in x and y (0.1143 m: the paper's 9 in circles) and it has not
-  crashed. A drone *crashed* when its tilt exceeded ``tumble_tilt`` (it flipped) at any time
-  in the trial. A drone that decided but reached no location *timed out*; one that never
+  crashed. A drone *crashed* when, at any time in the trial, its tilt exceeded ``tumble_tilt``
+  (it flipped) or it fell: it descended faster than ``fall_speed`` (its motors were cut in the
+  air, by the commander watchdog or an emergency stop; flying, the controller never descends
+  faster than 1 m/s). A drone that decided but reached no location *timed out*; one that never
   published a decision has *no decision* (whatever its position).
 * The joint reward is the game's reward of the reached locations (the learning core's reward
   function) when every drone reached a location; two drones on one location score 0, as in
@@ -50,6 +52,8 @@ class RefereeConfig:
     two drones resting against each other, 0.12 m apart, jitter across the boundary)."""
     tumble_tilt: float = math.radians(60.0)
     """Tilt beyond which a drone counts as crashed, rad."""
+    fall_speed: float = 2.0
+    """Descent speed beyond which a drone counts as crashed (falling), m/s."""
     settle_radius: float = 0.02
     """A drone is settled when it stays within this distance of one point, m ..."""
     settle_time: float = 0.5
@@ -146,12 +150,16 @@ class TrialScorer:
         self.crashed = np.zeros(n, dtype=bool)
         self.anchor = np.full((n, 3), np.nan)
         self.anchor_time = np.full(n, np.nan)
+        self._fall_z = np.full(n, np.nan)
+        self._fall_t = np.full(n, np.nan)
         self.min_separation = math.inf
         self.inside = np.zeros((n, n), dtype=bool)
         self.episode = np.zeros((n, n), dtype=bool)
         self.collisions = 0
         self.contacts = 0
         self.keepout_entries = 0
+        self.early_frames = 0
+        """Frames stamped before the trial started (ignored)."""
         ids = np.array(self.graph.locations)
         self._loc_ids = ids
         self._loc_xy = np.array([[self.graph.node[v].x, self.graph.node[v].y] for v in ids])
@@ -182,8 +190,12 @@ class TrialScorer:
         Feed one motion-capture frame.
 
         The frame is (N, 3) positions (m) and (N, 4) xyzw quaternions of the participating
-        drones in announcement order (NaN rows: not tracked).
+        drones in announcement order (NaN rows: not tracked). A frame stamped before the trial
+        started (delivered late, it shows the world before the reset) is ignored and counted.
         """
+        if time < self.start_time:
+            self.early_frames += 1
+            return
         positions = np.asarray(positions, dtype=float)
         cfg = self.config
         tracked = ~np.isnan(positions).any(axis=1)
@@ -193,6 +205,14 @@ class TrialScorer:
         self.anchor_time[moved] = time
         self.position = np.where(tracked[:, None], positions, self.position)
         self.crashed |= tracked & (tilt(np.asarray(quaternions)) > cfg.tumble_tilt)
+        # Falls: vertical speed between frames at least 5 ms apart (mocap noise is sub-mm).
+        dt = time - self._fall_t
+        due = tracked & ~(dt < 0.005)
+        with np.errstate(invalid='ignore'):
+            speed = (self._fall_z - positions[:, 2]) / dt
+        self.crashed |= due & (speed > cfg.fall_speed)
+        self._fall_z = np.where(due, positions[:, 2], self._fall_z)
+        self._fall_t = np.where(due, time, self._fall_t)
         n = len(self.drones)
         if n > 1:
             d = self.position[:, None, :] - self.position[None, :, :]

@@ -1,11 +1,14 @@
 """
 ``ros2 run astop_sim referee``: announces trials and scores them.
 
-For each trial it resets the world (``/reset_world``), waits for the drones to rest,
-announces a Trial on ``/trial`` (drones, seats, policy ids, timeout), watches the decisions
-(``/<drone>/decision``), the motion-capture stream (``/poses``) and the contacts
-(``/contacts``), and when every drone has settled on its decided location or crashed, or at
-the timeout, publishes a TrialResult on ``/trial_result`` and appends it to a JSON-lines file.
+For each trial it resets the world (``/reset_world``, on the PyBullet world; with ``reset``
+false, as on Crazyswarm2's simulator or real Crazyflies, it waits instead until every drone of
+the trial rests on its start node), waits for the drones to rest, announces a Trial on
+``/trial`` (drones, seats, policy ids, timeout), watches the decisions
+(``/<drone>/decision``), the drones' poses (the motion-capture stream ``/poses``, or ``/tf``:
+``pose_source``) and the contacts (``/contacts``, where the world publishes them), and when
+every drone has settled on its decided location or crashed, or at the timeout, publishes a
+TrialResult on ``/trial_result`` and appends it to a JSON-lines file.
 Scoring is :mod:`astop_sim.referee_core`, with the learning core's reward function.
 
 Trials end on motion-capture frames, by their sim-time stamps, so the same frames give the
@@ -29,9 +32,9 @@ from astop_policy.core.errors import ConfigError
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topic, EVENT_QOS,
-                                  FRAME_ID, LATCHED_QOS, node_main, Param, POSE_SUB_QOS,
-                                  POSES_TOPIC, RESET_SERVICE, RESULT_QOS, TRIAL_RESULT_TOPIC,
-                                  TRIAL_TOPIC)
+                                  follow_sim_time, FRAME_ID, LATCHED_QOS, node_main, Param,
+                                  POSE_SUB_QOS, POSES_TOPIC, RESET_SERVICE, RESULT_QOS, TF_QOS,
+                                  TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from astop_sim.referee_core import OUTCOMES, RefereeConfig, TrialScore, TrialScorer
 from motion_capture_tracking_interfaces.msg import NamedPoseArray
 import numpy as np
@@ -39,6 +42,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from tf2_msgs.msg import TFMessage
 import yaml
 
 PARAMS = (
@@ -52,6 +56,8 @@ PARAMS = (
     Param('trial_timeout', 30.0, 'Sim-time budget of a trial, s', low=1.0, high=3600.0),
     Param('settle_before', 0.5, 'Sim time to wait after a reset before announcing, s',
           low=0.0, high=60.0),
+    Param('settle_after', 1.0, 'Sim time between a result and the next reset, s (the drones end '
+          'their flights)', low=0.0, high=60.0),
     Param('reset', True, 'Reset the world before each trial', read_only=True),
     Param('results_file', '', 'JSON-lines file each TrialResult is appended to', read_only=True),
     Param('bag_path', '', "Bag path written into each results row ('{trial_id}' is replaced)",
@@ -63,7 +69,14 @@ PARAMS = (
     Param('watchdog', 20.0, 'Wall time without sim-time progress that ends a trial, s',
           low=1.0, high=3600.0),
     Param('location_radius', 0.1143, 'Radius of a location circle, m', low=0.01, high=2.0),
+    Param('pose_source', 'tf', "Where the drones' poses come from: 'tf' (/tf, world -> "
+          "<drone>, reliable) or 'poses' (/poses, motion capture, best effort)", read_only=True,
+          check=lambda v: None if v in POSE_SOURCES else f'must be one of {POSE_SOURCES}'),
+    Param('home_timeout', 300.0, 'Without reset: wall time to wait for the drones to be back '
+          'on their start nodes before a trial, s', low=1.0, high=86400.0),
 )
+
+POSE_SOURCES = ('poses', 'tf')
 
 _OUTCOME_CODE = {name: code for code, name in enumerate(OUTCOMES)}
 
@@ -129,7 +142,11 @@ class RefereeNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.trial_pub = self.create_publisher(Trial, TRIAL_TOPIC, LATCHED_QOS)
         self.result_pub = self.create_publisher(TrialResult, TRIAL_RESULT_TOPIC, RESULT_QOS)
-        self.create_subscription(NamedPoseArray, POSES_TOPIC, self.on_poses, POSE_SUB_QOS)
+        if p['pose_source'] == 'tf':
+            self.create_subscription(TFMessage, TF_TOPIC, self.on_tf, TF_QOS)
+        else:
+            self.create_subscription(NamedPoseArray, POSES_TOPIC, self.on_poses, POSE_SUB_QOS)
+        self.latest: dict[str, tuple[float, tuple, tuple]] = {}
         self.create_subscription(Contact, CONTACTS_TOPIC, self.on_contact, EVENT_QOS)
         for drone in self.drones:
             self.create_subscription(Decision, drone_topic(drone, 'decision'), self.on_decision,
@@ -145,11 +162,14 @@ class RefereeNode(Node):
         self.state_since = time.monotonic()
         self.reset_future = None
         self.settle_until = 0.0
+        self.between_until = 0.0
         self.last_sim = -1.0
         self.last_progress = time.monotonic()
         self.results: list[TrialScore] = []
         self.finished = False
         self.create_timer(0.02, self.on_tick, clock=self.wall)
+        self.sim_time = follow_sim_time(self)
+        self.home_logged = 0.0
         mode = 'scoring only' if p['scoring_only'] else f'{len(self.schedule)} trial(s)'
         self.get_logger().info(f"referee: graph '{self.graph.name}', drones {self.drones}, "
                                f"{mode}, timeout {p['trial_timeout']:g} s sim time")
@@ -198,23 +218,58 @@ class RefereeNode(Node):
         self._start_scoring(msg)
 
     def on_poses(self, msg: NamedPoseArray) -> None:
-        """Feed a mocap frame to the scorer and end the trial when it is over."""
+        """Take a mocap frame: the latest pose of each drone in it."""
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        for named in msg.poses:
+            p, o = named.pose.position, named.pose.orientation
+            self.latest[named.name] = (t, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        self._frame(t)
+
+    def on_tf(self, msg: TFMessage) -> None:
+        """Take the transforms world -> <drone> of a /tf message."""
+        t = None
+        for tf in msg.transforms:
+            if tf.header.frame_id.lstrip('/') != FRAME_ID:
+                continue
+            stamp = tf.header.stamp.sec + tf.header.stamp.nanosec * 1e-9
+            v, r = tf.transform.translation, tf.transform.rotation
+            self.latest[tf.child_frame_id] = (stamp, (v.x, v.y, v.z), (r.x, r.y, r.z, r.w))
+            t = stamp if t is None else max(t, stamp)
+        if t is not None:
+            self._frame(t)
+
+    def _frame(self, t: float) -> None:
+        """Feed the latest poses, at time ``t``, to the scorer; end the trial when it is over."""
         if self.scorer is None:
             return
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        index = {pose.name: pose.pose for pose in msg.poses}
         names = self.scorer.drones
         positions = np.full((len(names), 3), np.nan)
         quats = np.tile([0.0, 0.0, 0.0, 1.0], (len(names), 1))
         for i, name in enumerate(names):
-            pose = index.get(name)
-            if pose is not None:
-                positions[i] = (pose.position.x, pose.position.y, pose.position.z)
-                o = pose.orientation
-                quats[i] = (o.x, o.y, o.z, o.w)
+            seen = self.latest.get(name)
+            if seen is not None:
+                positions[i] = seen[1]
+                quats[i] = seen[2]
         self.scorer.poses(t, positions, quats)
         if self.scorer.over(t):
             self._finish(self.scorer.score(t))
+
+    def _away(self, drones: list[str]) -> list[str]:
+        """Drones of ``drones`` not resting on their start nodes, each with how far."""
+        out = []
+        for k, name in enumerate(self.drones):
+            if name not in drones:
+                continue
+            node = self.graph.node[self.graph.agents[k]]
+            seen = self.latest.get(name)
+            if seen is None:
+                out.append(f'{name} (no pose yet)')
+                continue
+            x, y, z = seen[1]
+            gap = math.hypot(x - node.x, y - node.y)
+            if gap > self.p['location_radius'] or z > 0.1:
+                out.append(f'{name} ({gap:.2f} m from start node {node.id}, {z:.2f} m up)')
+        return out
 
     # ------------------------------------------------------------------ trial flow
     def _start_scoring(self, trial: Trial) -> None:
@@ -280,6 +335,7 @@ class RefereeNode(Node):
             f'reward {score.normalized_reward:.3f} normalised ({score.raw_reward:.3f} raw), '
             f'{score.collision_count} collision(s), min separation '
             f'{score.min_separation:.2f} m, {score.duration:.1f} s sim')
+        self.between_until = self.sim_now() + self.p['settle_after']
         self._enter('between')
 
     def _ready(self) -> bool:
@@ -322,13 +378,29 @@ class RefereeNode(Node):
         if self.state == 'between':
             if self.next_index >= len(self.schedule):
                 self._done()
+            elif now < self.between_until and self._waited() < self.p['watchdog']:
+                return
             elif self.p['reset']:
                 request = ResetWorld.Request(drones=self.schedule[self.next_index]['drones'])
                 self.reset_future = self.reset_client.call_async(request)
                 self._enter('resetting')
             else:
+                self._enter('homing')
+            return
+        if self.state == 'homing':
+            away = self._away(self.schedule[self.next_index]['drones'])
+            if not away:
                 self.settle_until = now + self.p['settle_before']
                 self._enter('settling')
+            elif self._waited() > self.p['home_timeout']:
+                self.get_logger().error(f'trial {self.next_index}: after '
+                                        f'{self.p["home_timeout"]:g} s not back on their start '
+                                        f'nodes: {", ".join(away)}; stopping')
+                self._done()
+            elif time.monotonic() - self.home_logged > 10.0:
+                self.home_logged = time.monotonic()
+                self.get_logger().info(f'trial {self.next_index}: waiting for the drones to be '
+                                       f'back on their start nodes: {", ".join(away)}')
             return
         if self.state == 'resetting':
             if self.reset_future.done():

@@ -1,19 +1,31 @@
 """
-``ros2 run astop_sim world``: the PyBullet Crazyflie world standing in for Crazyswarm and VICON.
+``ros2 run astop_sim world``: a Crazyswarm2 server (``crazyflie_server``) backed by PyBullet.
 
-It steps the physics core (:mod:`astop_sim.physics`) at the physics rate, feeds each drone's
-latest valid setpoint to its simulated onboard controller, and publishes, at the pose rate of
-sim time: ``/clock`` (rosgraph_msgs/Clock, so every node runs on sim time), ``/poses``
-(motion_capture_tracking_interfaces/NamedPoseArray, sensor-data QoS, the motion-capture
-stream, with optional noise) and every ``/<drone>/pose`` (geometry_msgs/PoseStamped).
-Drone-drone contacts that begin are published on ``/contacts``; the graph, the drones and
-their flown paths on ``/markers`` (visualization_msgs/MarkerArray). ``/reset_world`` puts
-drones back on their starts.
+It serves the robots of a fleet in Crazyswarm2's ``crazyflies.yaml`` format, passed as
+Crazyswarm2's launch passes it (the file's keys as parameters: ``robots.<name>.uri``,
+``robots.<name>.initial_position``, ...; e.g. ``--params-file`` of a file made by
+:func:`astop_sim.fleet.params_file`), or as a file (``crazyflies_yaml``), or, by default, made
+from the graph: one robot per seat, ``cf0``, ``cf1``, ... at the graph's start nodes. Every
+robot must start on a start node of the graph.
 
-Bad setpoints (NaN, infinite, outside the geofence) are rejected with a warning; the drone
-keeps its last valid setpoint. Unknown or duplicate drone names, start nodes that are not
-start nodes of the graph, duplicate start nodes, or a graph file that fails validation stop
-the node at start-up with one clear message (exit code 2).
+Per robot ``<name>`` and once for all robots under ``all/`` (crazyflie_interfaces, as the real
+server): the services ``takeoff``, ``land``, ``go_to``, ``upload_trajectory``,
+``start_trajectory``, ``notify_setpoints_stop``, ``arm`` and ``emergency`` (std_srvs/Empty);
+the subscriptions ``cmd_position`` (Position; yaw in degrees, as the firmware takes it) and
+``cmd_full_state`` (FullState). The firmware's command layer, planner and commander watchdog
+are :mod:`astop_sim.physics.commander`; a call that cannot be honoured is logged as an error and
+changes nothing. Each robot's ``<name>.params.hlCommander.groupmask`` parameter is its group
+mask, as on a real Crazyflie.
+
+It publishes, in sim time: ``/clock``; ``<name>/pose`` (geometry_msgs/PoseStamped, frame
+``world``, reliable, depth 10); ``<name>/status`` (crazyflie_interfaces/Status, the supervisor
+bits set from the simulation); ``/poses`` (motion_capture_tracking_interfaces/NamedPoseArray,
+sensor-data QoS, the motion-capture stream, with optional noise); ``/tf`` (``world`` ->
+``<name>``); and, as sim-only extras, drone-drone contacts on ``/contacts``, the scene on
+``/markers`` and ``/drone_markers``, and the ``/reset_world`` service.
+
+Bad start-up input (a fleet that does not match the graph, an invalid fleet file, an unknown
+parameter) stops the node with one clear message (exit code 2).
 """
 
 from __future__ import annotations
@@ -22,42 +34,59 @@ import math
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 from astop_interfaces.msg import Contact
 from astop_interfaces.srv import ResetWorld
 from astop_policy.core.errors import ConfigError
-from astop_policy.core.graph import Graph, load_graph
+from astop_policy.core.graph import load_graph
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARKERS_TOPIC,
                                   drone_topic, EVENT_QOS, FRAME_ID, is_shutdown_race,
-                                  LATCHED_QOS, MARKERS_TOPIC, node_main, Param, POSE_QOS,
-                                  POSES_TOPIC, RCLError, RESET_SERVICE, ROBOT_POSE_QOS,
-                                  SETPOINT_QOS)
-from astop_sim.physics.errors import PhysicsError
-from astop_sim.physics.geofence import check_setpoint, Geofence
-from astop_sim.physics.world import DroneSpec, EdgeMarker, LocationMarker, World, WorldConfig
-from builtin_interfaces.msg import Time
-from crazyflie_interfaces.msg import Position
-from geometry_msgs.msg import Point, PoseStamped
+                                  LATCHED_QOS, MARKERS_TOPIC, node_main, Param,
+                                  parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
+                                  RESET_SERVICE, ROBOT_POSE_QOS, SETPOINT_QOS, STATUS_QOS,
+                                  TF_QOS, TF_TOPIC)
+from astop_sim.arena import value_colour, world_setup
+from astop_sim.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
+                             FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
+from astop_sim.physics.commander import (ALL_GROUPS, Commander, CommanderConfig, in_group,
+                                         LAND, LEVEL, OFF, SETPOINT)
+from astop_sim.physics.errors import CommandRefused, PhysicsError
+from astop_sim.physics.geofence import check_setpoint
+from astop_sim.physics.planner import Piece
+from astop_sim.physics.world import EdgeMarker, LocationMarker, World, WorldConfig
+from builtin_interfaces.msg import Duration, Time
+from crazyflie_interfaces.msg import FullState, Position, Status
+from crazyflie_interfaces.srv import (Arm, GoTo, Land, NotifySetpointsStop, StartTrajectory,
+                                      Takeoff, UploadTrajectory)
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 from motion_capture_tracking_interfaces.msg import NamedPose, NamedPoseArray
 import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Empty
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 PARAMS = (
     Param('graph', 'fig3', 'Graph file or shipped graph name', read_only=True),
-    Param('drones', [], 'Drone names (default: cf0..cf<n-1> for the n seats of the graph)',
-          read_only=True),
-    Param('starts', [], 'Start node id of each drone (default: the graph agents in order)',
-          read_only=True, item=int),
+    Param('crazyflies_yaml', '', 'Fleet file in crazyflies.yaml format (default: the fleet '
+          "parameters robots.* as Crazyswarm2's launch passes them, else one robot per seat "
+          'of the graph)', read_only=True),
     Param('physics_rate', 240.0, 'Physics rate, Hz', read_only=True, low=60.0, high=2000.0),
     Param('position_rate', 100.0, 'Onboard position-control rate, Hz', read_only=True,
           low=10.0, high=2000.0),
-    Param('pose_rate', 100.0, 'Rate of /clock, /poses and /<drone>/pose, Hz of sim time',
+    Param('pose_rate', 100.0, 'Rate of /clock, /poses and /tf, Hz of sim time',
           read_only=True, low=1.0, high=1000.0),
+    Param('robot_pose_rate', 100.0, 'Rate of every <name>/pose, Hz of sim time (at most '
+          'pose_rate)', read_only=True, low=1.0, high=1000.0),
+    Param('status_rate', 10.0, 'Rate of every <name>/status, Hz of sim time', read_only=True,
+          low=0.1, high=100.0),
+    Param('publish_tf', True, 'Publish /tf (world -> <name>)', read_only=True),
+    Param('publish_poses', True, 'Publish the motion-capture stream /poses', read_only=True),
     Param('real_time_factor', 1.0, 'Sim seconds per wall second; 0 runs as fast as possible',
           low=0.0, high=1000.0),
     Param('mocap_noise', 0.0005, 'Std of the position noise of the mocap stream, m', low=0.0,
@@ -70,58 +99,32 @@ PARAMS = (
     Param('geofence_height', 2.5, 'Geofence ceiling, m', read_only=True, low=0.5, high=100.0),
     Param('marker_rate', 5.0, 'Rate of /drone_markers (drones, trails), Hz of sim time; 0: off',
           low=0.0, high=100.0),
+    Param('max_client_lag', 0.2, 'A robot flown by a low-level stream whose last setpoint is '
+          'older than this (s of sim time) holds the simulation until the next one arrives '
+          '(at most client_wait), so that a client slowed by the machine is not outrun by a '
+          'simulation faster than real time; 0: never wait', read_only=True, low=0.0,
+          high=10.0),
+    Param('client_wait', 1.0, 'Longest wall time the simulation holds for one late client, s',
+          read_only=True, low=0.0, high=60.0),
+    Param('commander_watchdog', True, "Emulate the firmware's commander watchdog: low-level "
+          'setpoints that stop without notify_setpoints_stop level the drone off after 0.5 s '
+          'and cut its motors after 2 s', read_only=True),
 )
 
 #: A pair touching again sooner than this after its last touch is the same contact, s.
 CONTACT_GAP = 0.25
-
 #: Colours of the drones' markers (cycled).
 DRONE_COLOURS = ((0.85, 0.37, 0.01), (0.11, 0.62, 0.47), (0.46, 0.44, 0.70),
                  (0.91, 0.16, 0.54), (0.40, 0.65, 0.12), (0.90, 0.67, 0.01))
-
-
-def value_colour(value: float, low: float, high: float) -> tuple[float, float, float, float]:
-    """Location colour by value: dark blue (lowest) to yellow (highest)."""
-    t = 0.5 if high <= low else (value - low) / (high - low)
-    return (0.2 + 0.75 * t, 0.25 + 0.6 * t, 0.6 - 0.5 * t, 1.0)
-
-
-def world_setup(graph: Graph, names: list[str], starts: list[int], margin: float,
-                ceiling: float) -> tuple[list[DroneSpec], Geofence]:
-    """
-    Drone specs and geofence of a world, validated against the graph.
-
-    :raises ConfigError: for a bad drone list or start list.
-    """
-    where = f"graph '{graph.name}' ({graph.source})"
-    if not starts:
-        starts = list(graph.agents[:len(names)] if names else graph.agents)
-    if not names:
-        names = [f'cf{i}' for i in range(len(starts))]
-    if len(names) != len(starts):
-        raise ConfigError(f'parameters drones ({len(names)}) and starts ({len(starts)}) must '
-                          'have the same length')
-    for name in names:
-        if not name or not (name[0].isalpha() and all(c.isalnum() or c == '_' for c in name)):
-            raise ConfigError(f'parameter drones: {name!r} is not a valid drone name (a letter, '
-                              'then letters, digits or _)')
-    if len(set(names)) != len(names):
-        raise ConfigError(f'parameter drones: duplicate drone names in {names}')
-    if len(set(starts)) != len(starts):
-        dup = sorted({s for s in starts if starts.count(s) > 1})
-        raise ConfigError(f'parameter starts: duplicate start node(s) {dup}')
-    for name, start in zip(names, starts):
-        if start not in graph.node:
-            raise ConfigError(f'drone {name}: start node {start} is not a node of {where}')
-        if not graph.node[start].start:
-            raise ConfigError(f'drone {name}: node {start} of {where} is a location, not a '
-                              f'start node (start nodes: {list(graph.agents)})')
-    xs = [n.x for n in graph.nodes]
-    ys = [n.y for n in graph.nodes]
-    fence = Geofence((min(xs) - margin, max(xs) + margin), (min(ys) - margin, max(ys) + margin),
-                     (0.0, ceiling))
-    specs = [DroneSpec(name, graph.node[s].x, graph.node[s].y) for name, s in zip(names, starts)]
-    return specs, fence
+#: Battery voltage reported in every status, V (the battery is not modelled).
+NOMINAL_BATTERY = 3.9
+#: The robot's own group mask parameter, as the real server declares it from the firmware.
+GROUPMASK = 'params.hlCommander.groupmask'
+#: A drone tilted more than this is tumbled, rad (the firmware's supervisor).
+TUMBLE_TILT = math.radians(60.0)
+#: The high-level services, per robot and under all/.
+HL_SERVICES = ('takeoff', 'land', 'go_to', 'upload_trajectory', 'start_trajectory',
+               'notify_setpoints_stop', 'arm', 'emergency')
 
 
 def _stamp(seconds: float) -> Time:
@@ -129,15 +132,47 @@ def _stamp(seconds: float) -> Time:
     return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
 
 
+def _seconds(d: Duration) -> float:
+    return d.sec + d.nanosec * 1e-9
+
+
+def _yaw(q: Any) -> float:  # noqa: ANN401
+    """Yaw of a geometry_msgs Quaternion (x, y, z, w), rad."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _fleet(node: Node, p: dict, graph: Any) -> tuple[list, str]:  # noqa: ANN401
+    """Return the fleet of the server and where it came from; refuse unknown parameters."""
+    overrides = parameter_overrides(node)
+    ours = {param.name for param in PARAMS} | {'use_sim_time'}
+    unknown = sorted(k for k in overrides
+                     if k not in ours and k.split('.')[0] not in FLEET_KEYS + SERVER_KEYS
+                     and not k.endswith('.' + GROUPMASK))
+    if unknown:
+        shown = ', '.join(k[:60] for k in unknown[:5])
+        raise ConfigError(f'unknown parameter(s) of {SERVER_NODE}: {shown}')
+    from_params = fleet_from_parameters({k: v.value for k, v in overrides.items()})
+    if p['crazyflies_yaml']:
+        if from_params is not None:
+            raise ConfigError('parameter crazyflies_yaml: give the fleet either as a file or as '
+                              'robots.* parameters, not both')
+        return load_fleet(p['crazyflies_yaml']), p['crazyflies_yaml']
+    if from_params is not None:
+        return from_params, 'the robots.* parameters'
+    return (fleet_from_dict(fleet_for_graph(graph), f"graph '{graph.name}'"),
+            f"the start nodes of graph '{graph.name}'")
+
+
 class WorldNode(Node):
-    """ROS wiring of a :class:`~astop_sim.physics.world.World`."""
+    """A Crazyswarm2 server over a :class:`~astop_sim.physics.world.World`."""
 
     def __init__(self, **kwargs: Any) -> None:  # noqa: ANN401
-        super().__init__('world', **kwargs)
+        super().__init__(SERVER_NODE, **kwargs)
         self.p = p = declare_parameters(self, PARAMS)
         self.graph = load_graph(p['graph'])
-        specs, fence = world_setup(self.graph, list(p['drones']), list(p['starts']),
-                                   p['geofence_margin'], p['geofence_height'])
+        robots, source = _fleet(self, p, self.graph)
+        specs, fence, seats = world_setup(self.graph, robots, p['geofence_margin'],
+                                          p['geofence_height'])
         self.fence = fence
         config = WorldConfig(physics_rate_hz=p['physics_rate'],
                              position_rate_hz=p['position_rate'], geofence=fence)
@@ -146,22 +181,48 @@ class WorldNode(Node):
         except PhysicsError as exc:
             raise ConfigError(str(exc)) from None
         self.names = list(self.world.names)
+        n = len(self.names)
+        self.commander = Commander(n, CommanderConfig(watchdog=p['commander_watchdog'],
+                                                      fence=fence))
+        self._declare_fleet(robots)
+        self.group_masks = [0] * n
+        for i, name in enumerate(self.names):
+            param = f'{name}.{GROUPMASK}'
+            self.declare_parameter(param, 0, ParameterDescriptor(
+                description=f'Group mask of {name} (hlCommander.groupmask): high-level commands'
+                ' with a non-zero group_mask reach it when the masks share a bit'))
+            self.group_masks[i] = self._groupmask_value(param)
+        self.add_on_set_parameters_callback(self._on_set_groupmask)
         self.rng = np.random.default_rng(p['seed'])
         self.lock = threading.Lock()
-        self.pending: dict[int, tuple[tuple[float, float, float], float]] = {}
+        self.pending_ll: dict[int, tuple] = {}
+        self.pending_calls: list[tuple[str, str, int, Callable[[float, int], None]]] = []
         self.pending_reset: list[list[int]] = []
         self.reset_done = threading.Condition(self.lock)
-        self.rejected = [0] * len(self.names)
+        self.arrived = threading.Condition(self.lock)
+        self.waived = [False] * n
+        self.holds = 0
+        self.held_wall = 0.0
+        self.rejected = [0] * n
+        self.stale = [0] * n
+        self.cutoff = [0.0] * n
         self.pose_period = 1.0 / p['pose_rate']
+        self.robot_pose_every = max(1, int(round(p['pose_rate'] / p['robot_pose_rate'])))
+        self.status_period = 1.0 / p['status_rate']
         self.physics_dt = 1.0 / p['physics_rate']
+        self.frames = 0
         self.trails: list[list[Point]] = [[] for _ in self.names]
         self.last_touch: dict[tuple[str, ...], float] = {}
 
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
-        self.poses_pub = self.create_publisher(NamedPoseArray, POSES_TOPIC, POSE_QOS)
+        self.poses_pub = (self.create_publisher(NamedPoseArray, POSES_TOPIC, POSE_QOS)
+                          if p['publish_poses'] else None)
+        self.tf_pub = self.create_publisher(TFMessage, TF_TOPIC, TF_QOS) if p['publish_tf'] \
+            else None
         self.pose_pubs = [self.create_publisher(PoseStamped, drone_topic(n, 'pose'),
-                                                ROBOT_POSE_QOS)
-                          for n in self.names]
+                                                ROBOT_POSE_QOS) for n in self.names]
+        self.status_pubs = [self.create_publisher(Status, drone_topic(n, 'status'), STATUS_QOS)
+                            for n in self.names]
         self.contact_pub = self.create_publisher(Contact, CONTACTS_TOPIC, EVENT_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED_QOS)
         self.drone_marker_pub = self.create_publisher(MarkerArray, DRONE_MARKERS_TOPIC,
@@ -169,7 +230,12 @@ class WorldNode(Node):
         self.drone_markers = self._drone_markers()
         for i, name in enumerate(self.names):
             self.create_subscription(Position, drone_topic(name, 'cmd_position'),
-                                     lambda msg, i=i: self.on_setpoint(i, msg), SETPOINT_QOS)
+                                     lambda msg, i=i: self.on_position(i, msg), SETPOINT_QOS)
+            self.create_subscription(FullState, drone_topic(name, 'cmd_full_state'),
+                                     lambda msg, i=i: self.on_full_state(i, msg), SETPOINT_QOS)
+        for prefix, indices in [(name, [i]) for i, name in enumerate(self.names)] + [
+                ('all', list(range(n)))]:
+            self._serve(prefix, indices)
         self.create_service(ResetWorld, RESET_SERVICE, self.on_reset)
         self._add_scene_markers()
         self._pose_msgs = [PoseStamped() for _ in self.names]
@@ -177,31 +243,159 @@ class WorldNode(Node):
             m.header.frame_id = FRAME_ID
         self._array = NamedPoseArray()
         self._array.header.frame_id = FRAME_ID
-        self._array.poses = [NamedPose(name=n) for n in self.names]
+        self._array.poses = [NamedPose(name=name) for name in self.names]
+        self._tf = TFMessage(transforms=[TransformStamped() for _ in self.names])
+        for t, name in zip(self._tf.transforms, self.names):
+            t.header.frame_id = FRAME_ID
+            t.child_frame_id = name
+        self._status = [Status() for _ in self.names]
+        for s, name in zip(self._status, self.names):
+            s.header.frame_id = name
+            s.battery_voltage = NOMINAL_BATTERY
+            s.pm_state = Status.PM_STATE_BATTERY
         self.get_logger().info(
-            f"world: graph '{self.graph.name}', drones "
-            + ', '.join(f'{s.name}@({s.x:g}, {s.y:g})' for s in specs)
+            f"{SERVER_NODE} (PyBullet): graph '{self.graph.name}', robots from {source}: "
+            + ', '.join(f'{s.name}@({s.x:g}, {s.y:g}) seat {seats[s.name]}' for s in specs)
             + f", {p['physics_rate']:g} Hz physics, {p['pose_rate']:g} Hz poses, real-time "
-            f"factor {p['real_time_factor']:g}")
+            f"factor {p['real_time_factor']:g}, commander watchdog "
+            f"{'on' if p['commander_watchdog'] else 'off'}")
 
     def destroy_node(self) -> None:
         """Close the physics client, then destroy the node."""
         self.world.close()
         super().destroy_node()
 
-    # ------------------------------------------------------------------ callbacks (executor)
-    def on_setpoint(self, index: int, msg: Position) -> None:
-        """Store a drone's setpoint for the physics loop; reject bad ones with a warning."""
-        position = (msg.x, msg.y, msg.z)
-        reason = check_setpoint(position, msg.yaw, self.fence)
-        if reason is not None:
-            self.rejected[index] += 1
-            self.get_logger().warning(
-                f'{drone_topic(self.names[index], "cmd_position")}: setpoint rejected, '
-                f'{reason}; holding the last valid setpoint', throttle_duration_sec=1.0)
-            return
+    # ------------------------------------------------------------------ parameters
+    def _declare_fleet(self, robots: list) -> None:
+        """Declare the fleet's parameters, as Crazyswarm2's server re-declares them."""
+        overrides = parameter_overrides(self)
+        done = set()
+        for robot in robots:
+            for key, value, what in (
+                    ('uri', robot.uri, 'radio link URI'),
+                    ('initial_position', list(robot.initial_position),
+                     'start position [x, y, z], m, world frame'),
+                    ('enabled', robot.enabled, 'served when true'),
+                    ('type', robot.type, 'robot type (robot_types)')):
+                name = f'robots.{robot.name}.{key}'
+                self.declare_parameter(name, value, ParameterDescriptor(
+                    description=f'{robot.name}: {what}', read_only=True))
+                done.add(name)
+        for name, override in overrides.items():
+            if name not in done and name.split('.')[0] in FLEET_KEYS + SERVER_KEYS:
+                self.declare_parameter(name, override.value, ParameterDescriptor(
+                    description='from the fleet / server configuration', read_only=True))
+
+    def _groupmask_value(self, name: str) -> int:
+        value = self.get_parameter(name).value
+        if not (isinstance(value, int) and 0 <= value <= 255):
+            raise ConfigError(f'parameter {name} must be an integer in 0..255, got '
+                              f'{str(value)[:20]}')
+        return value
+
+    def _on_set_groupmask(self, changes: list) -> SetParametersResult:  # noqa: ANN001
+        for change in changes:
+            if change.name.endswith('.' + GROUPMASK):
+                value = change.value
+                if not (isinstance(value, int) and not isinstance(value, bool)
+                        and 0 <= value <= 255):
+                    return SetParametersResult(successful=False,
+                                               reason=f'{change.name} must be in 0..255')
+        for change in changes:
+            if change.name.endswith('.' + GROUPMASK):
+                robot = change.name[:-len(GROUPMASK) - 1]
+                if robot in self.names:
+                    self.group_masks[self.names.index(robot)] = int(change.value)
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ services (executor)
+    def _serve(self, prefix: str, indices: list[int]) -> None:
+        def handler(kind: str) -> Callable:
+            return lambda request, response: self._on_call(prefix, indices, kind, request,
+                                                           response)
+        for kind, srv in (('takeoff', Takeoff), ('land', Land), ('go_to', GoTo),
+                          ('upload_trajectory', UploadTrajectory),
+                          ('start_trajectory', StartTrajectory),
+                          ('notify_setpoints_stop', NotifySetpointsStop), ('arm', Arm),
+                          ('emergency', Empty)):
+            self.create_service(srv, f'/{prefix}/{kind}', handler(kind))
+
+    def _targets(self, label: str, indices: list[int], group_mask: int) -> list[int]:
+        """Robots a call addresses: in the group; logs when none is."""
+        chosen = [i for i in indices if in_group(group_mask, self.group_masks[i])]
+        if not chosen:
+            masks = ', '.join(f'{self.names[i]}: {self.group_masks[i]}' for i in indices)
+            if len(indices) == 1:
+                self.get_logger().warning(f'{label}: group_mask {group_mask} does not address '
+                                          f'this robot (hlCommander.groupmask {masks}); ignored,'
+                                          ' as the firmware does')
+            else:
+                self.get_logger().error(f'{label}: group_mask {group_mask} addresses no robot '
+                                        f'(hlCommander.groupmask {masks})')
+        return chosen
+
+    def _on_call(self, prefix: str, indices: list[int], kind: str, request: Any,  # noqa: ANN401
+                 response: Any) -> Any:  # noqa: ANN401
+        """Queue a high-level call for the physics loop; answer at once, as the real server."""
+        label = f'/{prefix}/{kind}'
+        cmd = self.commander
+        mask = getattr(request, 'group_mask', ALL_GROUPS)
+        calls: list[tuple[int, Callable[[float, int], None]]] = []
+        if kind == 'takeoff':
+            height, duration = float(request.height), _seconds(request.duration)
+            calls = [(i, lambda now, i: cmd.takeoff(i, now, height, duration))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'land':
+            height, duration = float(request.height), _seconds(request.duration)
+            calls = [(i, lambda now, i: cmd.land(i, now, height, duration))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'go_to':
+            goal = (request.goal.x, request.goal.y, request.goal.z)
+            yaw, duration, relative = float(request.yaw), _seconds(request.duration), \
+                bool(request.relative)
+            if prefix == 'all' and not relative:
+                self.get_logger().error(f'{label}: an absolute go_to to every robot is refused '
+                                        "(Crazyswarm2's server broadcasts go_to relative); call "
+                                        "each robot's go_to, or set relative")
+                return response
+            calls = [(i, lambda now, i: cmd.go_to(i, now, goal, yaw, duration, relative))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'upload_trajectory':
+            try:
+                pieces = [Piece.make(p.poly_x, p.poly_y, p.poly_z, p.poly_yaw,
+                                     _seconds(p.duration)) for p in request.pieces]
+            except PhysicsError as exc:
+                self.get_logger().error(f'{label}: {exc}')
+                return response
+            tid, offset = int(request.trajectory_id), int(request.piece_offset)
+            calls = [(i, lambda now, i: cmd.upload_trajectory(i, tid, offset, pieces))
+                     for i in indices]
+        elif kind == 'start_trajectory':
+            tid, scale = int(request.trajectory_id), float(request.timescale)
+            rev, relative = bool(request.reversed), bool(request.relative)
+            if prefix == 'all' and not relative:
+                self.get_logger().error(f'{label}: an absolute trajectory start to every robot '
+                                        "is refused (Crazyswarm2's server broadcasts it "
+                                        'relative); set relative')
+                return response
+            calls = [(i, lambda now, i: cmd.start_trajectory(i, now, tid, scale, rev, relative))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'notify_setpoints_stop':
+            remain = int(request.remain_valid_millisecs)
+            calls = [(i, lambda now, i: cmd.notify_setpoints_stop(i, now, remain))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'arm':
+            on = bool(request.arm)
+            calls = [(i, lambda now, i: cmd.arm(i, on)) for i in indices]
+        elif kind == 'emergency':
+            calls = [(i, lambda now, i: cmd.emergency(i)) for i in indices]
+            self.get_logger().warning(f'{label}: emergency stop of '
+                                      f'{", ".join(self.names[i] for i in indices)}')
         with self.lock:
-            self.pending[index] = (position, float(msg.yaw))
+            self.pending_calls += [(f'{label} ({self.names[i]})' if prefix == 'all' else label,
+                                    kind, i, fn) for i, fn in calls]
+            self.arrived.notify_all()
+        return response
 
     def on_reset(self, request: ResetWorld.Request,
                  response: ResetWorld.Response) -> ResetWorld.Response:
@@ -210,41 +404,168 @@ class WorldNode(Node):
         unknown = [n for n in names if n not in self.names]
         if unknown:
             response.success = False
-            response.message = f'unknown drone(s) {unknown}; drones are {self.names}'
+            response.message = f'unknown drone(s) {unknown[:10]}; drones are {self.names}'
             return response
         indices = [self.names.index(n) for n in names]
         with self.lock:
             self.pending_reset.append(indices)
             for i in indices:
-                self.pending.pop(i, None)
+                self.pending_ll.pop(i, None)
+            self.pending_calls = [c for c in self.pending_calls if c[2] not in indices]
             done = self.reset_done.wait_for(lambda: indices not in self.pending_reset,
                                             timeout=5.0)
         response.success = bool(done)
         response.message = '' if done else 'the physics loop did not run within 5 s (wall)'
         return response
 
+    # ------------------------------------------------------------------ setpoints (executor)
+    def _setpoint(self, index: int, topic: str, stamp: Time, position: tuple, yaw: float,
+                  velocity: tuple | None = None, acceleration: tuple | None = None) -> None:
+        reason = check_setpoint(position, yaw, self.fence)
+        if reason is None and velocity is not None and not all(
+                math.isfinite(v) for v in velocity + acceleration):
+            reason = 'feed-forward not finite'
+        if reason is not None:
+            self.rejected[index] += 1
+            self.get_logger().warning(
+                f'{drone_topic(self.names[index], topic)}: setpoint rejected, {reason}; holding '
+                'the last valid setpoint', throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.pending_ll[index] = (stamp.sec + stamp.nanosec * 1e-9, position, yaw, velocity,
+                                      acceleration)
+            self.arrived.notify_all()
+
+    def on_position(self, index: int, msg: Position) -> None:
+        """cmd_position: a position setpoint; its yaw is in degrees, as the firmware's."""
+        self._setpoint(index, 'cmd_position', msg.header.stamp, (msg.x, msg.y, msg.z),
+                       math.radians(msg.yaw))
+
+    def on_full_state(self, index: int, msg: FullState) -> None:
+        """cmd_full_state: position and yaw with velocity and acceleration feed-forward."""
+        p, v, a = msg.pose.position, msg.twist.linear, msg.acc
+        self._setpoint(index, 'cmd_full_state', msg.header.stamp, (p.x, p.y, p.z),
+                       _yaw(msg.pose.orientation), (v.x, v.y, v.z), (a.x, a.y, a.z))
+
     # ------------------------------------------------------------------ physics loop (main)
     def _apply_commands(self) -> None:
+        world, cmd = self.world, self.commander
         with self.lock:
             for indices in self.pending_reset:
-                self.world.reset(indices)
+                world.reset(indices)
                 for i in indices:
+                    cmd.reset(i)
                     self.trails[i] = []
+                    self.cutoff[i] = world.time
             if self.pending_reset:
                 self.pending_reset.clear()
                 self.reset_done.notify_all()
-            pending, self.pending = self.pending, {}
-        for i, (position, yaw) in pending.items():
-            self.world.set_setpoint(i, position, yaw)
+            pending, self.pending_ll = self.pending_ll, {}
+            calls, self.pending_calls = self.pending_calls, []
+        now = world.time
+        states = world.states()
+        q = states.quaternions
+        yaws = np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]),
+                          1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+        cmd.observe(states.positions, states.velocities, yaws, world.motors_on)
+        log = self.get_logger()
+        # Setpoints first: a client sends notify_setpoints_stop after its last setpoint.
+        for i, (stamp, position, yaw, velocity, acceleration) in pending.items():
+            if 0.0 < stamp < self.cutoff[i]:
+                # Sent before this robot's last reset or notify_setpoints_stop (one radio link
+                # keeps that order; DDS topics and services may not): dropped.
+                self.stale[i] += 1
+                log.warning(f'{self.names[i]}: setpoint stamped {stamp:.3f} s, before the '
+                            f"robot's last reset or notify_setpoints_stop at "
+                            f'{self.cutoff[i]:.3f} s: dropped ({self.stale[i]} so far)',
+                            throttle_duration_sec=1.0)
+                continue
+            self.waived[i] = False
+            try:
+                cmd.low_level(i, now, position, yaw, velocity, acceleration)
+            except CommandRefused as exc:
+                log.warning(f'{drone_topic(self.names[i], "cmd_*")}: {exc}',
+                            throttle_duration_sec=1.0)
+        for label, kind, i, fn in calls:
+            self.waived[i] = False
+            try:
+                fn(now, i)
+            except CommandRefused as exc:
+                log.error(f'{label}: {exc}')
+            if kind == 'notify_setpoints_stop':
+                self.cutoff[i] = now
+        for i, out in enumerate(cmd.update(now)):
+            if out is None:
+                continue
+            try:
+                if out.kind == SETPOINT:
+                    world.set_setpoint(i, out.position, out.yaw, out.velocity, out.acceleration,
+                                       land_rule=not out.planned)
+                elif out.kind == LAND:
+                    world.set_setpoint(i, (out.position[0], out.position[1], 0.0), out.yaw)
+                elif out.kind == LEVEL:
+                    world.level(i)
+                elif out.kind == OFF:
+                    world.cut_motors(i)
+            except PhysicsError as exc:
+                log.error(f'{self.names[i]}: {exc}', throttle_duration_sec=1.0)
+            if out.kind == OFF and cmd.locked(i):
+                log.warning(f'{self.names[i]}: motors off ({cmd.locked(i)})')
+
+    def _wait_for_clients(self) -> float:
+        """
+        Hold the simulation (bounded) while a robot's client is late with what it owes.
+
+        A robot flown by a low-level stream is owed its next setpoint; after
+        notify_setpoints_stop it is owed the high-level command that must follow. When one is
+        ``max_client_lag`` of sim time late, the simulation waits until it arrives, at most
+        ``client_wait`` of wall time; then it goes on and the robot's firmware decides.
+
+        :returns: the wall time held, s.
+        """
+        lag = self.p['max_client_lag']
+        if lag <= 0:
+            return 0.0
+        now = self.world.time
+        late = {}
+        for i in range(len(self.names)):
+            owed = self.commander.awaiting(i, now)
+            if owed is not None and owed[1] > lag and not self.waived[i]:
+                late[i] = owed[0]
+        if not late:
+            return 0.0
+
+        def arrived() -> bool:
+            # A setpoint, or any call from the robot's client (a notify, a command).
+            return not rclpy.ok() or any(
+                (what == 'setpoint' and i in self.pending_ll)
+                or any(c[2] == i for c in self.pending_calls) for i, what in late.items())
+
+        start = time.monotonic()
+        with self.lock:
+            came = self.arrived.wait_for(arrived, timeout=self.p['client_wait'])
+        held = time.monotonic() - start
+        self.holds += 1
+        self.held_wall += held
+        if not came:
+            for i in late:
+                self.waived[i] = True
+            self.get_logger().warning(
+                ', '.join(f'{self.names[i]} (no {what})' for i, what in late.items())
+                + f': more than {lag:g} s of sim time late; held the simulation {held:.2f} s '
+                'of wall time, going on (the firmware decides)')
+        return held
 
     def _publish_frame(self) -> None:
         now = self.world.time
         stamp = _stamp(now)
         self.clock_pub.publish(Clock(clock=stamp))
-        noise = self.p['mocap_noise']
-        noise_rot = self.p['mocap_noise_rot']
-        positions, quats = self.world.poses(noise, noise_rot, self.rng)
+        positions, quats = self.world.poses(self.p['mocap_noise'], self.p['mocap_noise_rot'],
+                                            self.rng)
+        robot_poses = self.frames % self.robot_pose_every == 0
+        self.frames += 1
         self._array.header.stamp = stamp
+        transforms = self._tf.transforms
         for i, (pos, q) in enumerate(zip(positions.tolist(), quats.tolist())):
             msg = self._pose_msgs[i]
             msg.header.stamp = stamp
@@ -253,8 +574,18 @@ class WorldNode(Node):
             o = pose.orientation
             o.x, o.y, o.z, o.w = q
             self._array.poses[i].pose = pose
-            self.pose_pubs[i].publish(msg)
-        self.poses_pub.publish(self._array)
+            if robot_poses:
+                self.pose_pubs[i].publish(msg)
+            if self.tf_pub is not None:
+                t = transforms[i]
+                t.header.stamp = stamp
+                tr, r = t.transform.translation, t.transform.rotation
+                tr.x, tr.y, tr.z = pos
+                r.x, r.y, r.z, r.w = q
+        if self.poses_pub is not None:
+            self.poses_pub.publish(self._array)
+        if self.tf_pub is not None:
+            self.tf_pub.publish(self._tf)
         for event in self.world.pop_contacts():
             # One event per contact episode: a pair touching again within CONTACT_GAP of its
             # last touch (resting drones jitter in and out of contact) is the same contact.
@@ -272,10 +603,36 @@ class WorldNode(Node):
             contact.normal_force = float(event.normal_force)
             self.contact_pub.publish(contact)
 
+    def _publish_status(self) -> None:
+        stamp = _stamp(self.world.time)
+        world, cmd = self.world, self.commander
+        tumbled = world.crashed
+        tilt_cos = 1.0 - 2.0 * (world.states().quaternions[:, :2] ** 2).sum(axis=1)
+        tumbled |= tilt_cos < math.cos(TUMBLE_TILT)
+        motors = world.motors_on
+        for i, msg in enumerate(self._status):
+            locked = bool(cmd.locked(i)) or bool(tumbled[i])
+            armed = cmd.armed(i) and not locked
+            bits = Status.SUPERVISOR_INFO_AUTO_ARM
+            if not locked:
+                bits |= Status.SUPERVISOR_INFO_CAN_BE_ARMED
+            if armed:
+                bits |= Status.SUPERVISOR_INFO_IS_ARMED | Status.SUPERVISOR_INFO_CAN_FLY
+            if motors[i]:
+                bits |= Status.SUPERVISOR_INFO_IS_FLYING
+            if tumbled[i]:
+                bits |= Status.SUPERVISOR_INFO_IS_TUMBLED
+            if locked:
+                bits |= Status.SUPERVISOR_INFO_IS_LOCKED
+            msg.header.stamp = stamp
+            msg.supervisor_info = bits
+            self.status_pubs[i].publish(msg)
+
     def run(self) -> None:
         """Step physics and publish frames until ROS shuts down."""
         next_frame = 0.0
         next_marker = 0.0
+        next_status = 0.0
         wall0, sim0 = time.monotonic(), self.world.time
         rtf_seen = None
         while rclpy.ok():
@@ -283,12 +640,16 @@ class WorldNode(Node):
             if rtf != rtf_seen:
                 wall0, sim0, rtf_seen = time.monotonic(), self.world.time, rtf
             self._apply_commands()
+            wall0 += self._wait_for_clients()  # the real-time pacing does not catch up
             steps = max(1, int(math.ceil((next_frame - self.world.time) / self.physics_dt
                                          - 1e-9)))
             self.world.step(steps)
             if self.world.time + 1e-12 >= next_frame:
                 self._publish_frame()
                 next_frame += self.pose_period
+            if self.world.time + 1e-12 >= next_status:
+                self._publish_status()
+                next_status += self.status_period
             rate = self.p['marker_rate']
             if rate > 0 and self.world.time >= next_marker:
                 self._publish_drone_markers()
@@ -400,8 +761,8 @@ def _spin(node: WorldNode) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: run the world until shut down."""
-    return node_main('world', WorldNode, _spin, args)
+    """Entry point: serve until shut down."""
+    return node_main(SERVER_NODE, WorldNode, _spin, args)
 
 
 if __name__ == '__main__':

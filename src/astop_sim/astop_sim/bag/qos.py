@@ -2,10 +2,11 @@
 The trial topics, their types and QoS, and QoS conversions between rclpy and rosbags.
 
 The QoS of a known topic is what its publisher in this stack offers (astop_policy.rosutil):
-``/poses`` and ``/<drone>/pose`` best effort (sensor data), ``/trial``, ``/<drone>/decision``,
-``/markers`` (the graph) and ``/drone_markers`` (drones and trails) transient local,
-``/trial_result`` transient local with depth 100, setpoints, contacts and ``/clock`` reliable
-and volatile.
+``/poses`` best effort (sensor data); ``/trial``, ``/<drone>/decision``, ``/markers`` (the
+graph) and ``/drone_markers`` (drones and trails) transient local; ``/trial_result`` transient
+local with depth 100; ``/tf`` reliable with depth 1000; ``/<drone>/pose`` and
+``/<drone>/status`` reliable with depth 10, as Crazyswarm2's server; setpoints
+(``cmd_position``, ``cmd_full_state``), contacts and ``/clock`` reliable and volatile.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Iterable, Sequence
 
 from astop_policy.rosutil import (CONTACTS_TOPIC, DRONE_MARKERS_TOPIC, EVENT_QOS, LATCHED_QOS,
                                   MARKERS_TOPIC, POSE_QOS, POSES_TOPIC, RESULT_QOS, ROBOT_POSE_QOS,
-                                  SETPOINT_QOS,
+                                  SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC,
                                   TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -48,11 +49,14 @@ TRIAL_TOPICS: dict[str, TopicSpec] = {
     MARKERS_TOPIC: TopicSpec('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
     DRONE_MARKERS_TOPIC: TopicSpec('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
     CONTACTS_TOPIC: TopicSpec('astop_interfaces/msg/Contact', EVENT_QOS),
+    TF_TOPIC: TopicSpec('tf2_msgs/msg/TFMessage', TF_QOS),
 }
 #: Per-drone topics /<drone>/<name>, by name.
 DRONE_TOPICS: dict[str, TopicSpec] = {
     'pose': TopicSpec('geometry_msgs/msg/PoseStamped', ROBOT_POSE_QOS),
     'cmd_position': TopicSpec('crazyflie_interfaces/msg/Position', SETPOINT_QOS),
+    'cmd_full_state': TopicSpec('crazyflie_interfaces/msg/FullState', SETPOINT_QOS),
+    'status': TopicSpec('crazyflie_interfaces/msg/Status', STATUS_QOS),
     'decision': TopicSpec('astop_interfaces/msg/Decision', LATCHED_QOS),
 }
 _DRONE_TOPIC = re.compile(r'^/([A-Za-z][A-Za-z0-9_]*)/(' + '|'.join(DRONE_TOPICS) + r')$')
