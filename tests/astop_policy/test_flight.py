@@ -173,3 +173,42 @@ def test_bad_command_mode():
 def test_bad_on_goal():
     with pytest.raises(ConfigError, match='on_goal must be one of'):
         FlightConfig(on_goal='crash').validate()
+
+
+def test_end_during_the_landing_lets_it_finish():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
+    t = 0.0
+    while mission.phase != 'landing':
+        drone.apply(mission.step(t, drone.position))
+        t += 0.05
+    mission.end()
+    assert not mission.ended
+    drone.apply(mission.step(t, drone.position))
+    assert mission.done and not mission.ended and not mission.timed_out
+
+
+def test_the_carrot_rests_on_the_goal_at_zero_velocity_before_the_flight_ends():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_mode='full_state',
+                                                             settle=0.3))
+    _fly(mission, drone)
+    stream = [a for a in drone.log if a.kind == 'full_state']
+    at_goal = [a for a in stream if a.position == pytest.approx((1.0, 0.0, 1.0))]
+    assert len(at_goal) >= 6  # 0.3 s at 20 Hz
+    assert all(a.velocity == (0.0, 0.0, 0.0) for a in at_goal)
+
+
+def test_a_takeoff_a_little_off_the_start_node_is_confirmed():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
+    mission.step(0.0, (0.08, 0.0, 0.01))
+    mission.step(3.0, (0.08, 0.0, 1.0))
+    assert mission.phase == 'cruise'
+
+
+def test_the_wait_for_the_takeoff_starts_when_the_server_answers():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_timeout=1.0))
+    mission.step(0.0, (0.0, 0.0, 0.01))
+    mission.acknowledged(10.0)  # the call waited 10 s for the service to be discovered
+    assert mission.step(12.5, (0.0, 0.0, 0.5)) == []
+    assert mission.phase == 'takeoff' and not mission.failed

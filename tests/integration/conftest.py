@@ -8,12 +8,16 @@ when the test ends, pass or fail. Waits are bounded and say what they waited for
 import json
 import os
 import pathlib
+import sys
 
 from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 POLICIES = ROOT / 'policies'
+# Test helpers beside this file (cfpy: the crazyflie_py-shaped client) import as top-level
+# modules (pytest's importlib mode has no test packages).
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 
 class Session:

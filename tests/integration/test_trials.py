@@ -18,14 +18,30 @@ def _game_reward(graph_name, locations):
     return float(game.normalised(game.reward(np.array(joint))))
 
 
-def _one_fig3_trial(session, tmp_path, seat0, seat1):
+def _one_fig3_trial(session, tmp_path, seat0, seat1, **drone_params):
     results = tmp_path / 'results.jsonl'
     session.world('fig3')
-    session.drone('cf0', 0, [seat0])
-    session.drone('cf1', 1, [seat1])
+    session.drone('cf0', 0, [seat0], **drone_params)
+    session.drone('cf1', 1, [seat1], **drone_params)
     session.referee(results, graph='fig3', trials=1)
     [row] = session.wait_results(results, 1, 90)
     return row
+
+
+@pytest.mark.parametrize('command_mode, pose_source', [
+    ('position', 'pose'), ('full_state', 'tf'), ('go_to', 'pose')])
+def test_the_drone_node_flies_in_every_command_mode(session, tmp_path, command_mode,
+                                                    pose_source):
+    sp, astop = session.policy('fig3', 'SP', 0), session.policy('fig3', 'ASTOP', 1)
+    chosen = [load_policy(sp).choice(0).location, load_policy(astop).choice(1).location]
+    row = _one_fig3_trial(session, tmp_path, sp, astop, command_mode=command_mode,
+                          pose_source=pose_source)
+    assert row['reached_locations'] == chosen, session.logs()
+    assert row['outcomes'] == ['reached', 'reached']
+    log = session.group.log('cf0')
+    assert 'land on goal' in log and 'failed' not in log
+    world = session.group.log('world')
+    assert 'motors off' not in world and 'ERROR' not in world, world
 
 
 def test_two_drone_trial_is_scored_like_the_game(session, tmp_path):

@@ -37,9 +37,8 @@ from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy, Policy
 from astop_policy.flight import Action, COMMAND_MODES, FlightConfig, Mission, ON_GOAL
 from astop_policy.rosutil import (declare_parameters, drone_topic, follow_sim_time, FRAME_ID,
-                                  LATCHED_QOS, node_main, Param, RESULT_QOS, ROBOT_POSE_QOS,
-                                  SETPOINT_QOS, TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC,
-                                  TRIAL_TOPIC)
+                                  LATCHED_QOS, node_main, OWN_POSE_QOS, Param, RESULT_QOS,
+                                  SETPOINT_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from builtin_interfaces.msg import Duration
 from crazyflie_interfaces.msg import FullState, Position
 from crazyflie_interfaces.srv import GoTo, Land, NotifySetpointsStop, Takeoff
@@ -137,9 +136,9 @@ class DroneNode(Node):
         self.home = self.graph.node[self.graph.agents[self.seat]]
         self.homing = False
         if p['pose_source'] == 'tf':
-            self.create_subscription(TFMessage, TF_TOPIC, self.on_tf, TF_QOS)
+            self.create_subscription(TFMessage, TF_TOPIC, self.on_tf, OWN_POSE_QOS)
         else:
-            self.create_subscription(PoseStamped, topic('pose'), self.on_pose, ROBOT_POSE_QOS)
+            self.create_subscription(PoseStamped, topic('pose'), self.on_pose, OWN_POSE_QOS)
         self.position: tuple[float, float, float] | None = None
         self.mission: Mission | None = None
         self.trial_id: int | None = None
@@ -312,10 +311,17 @@ class DroneNode(Node):
         self.full_states.publish(msg)
 
     def _next_call(self) -> None:
-        """Send the next queued service call once the previous one was answered."""
+        """
+        Send the next queued service call once the previous one was answered.
+
+        A call waits until its service is discovered (a request sent before that is lost), and
+        the mission's wait for the command's effect starts when the server has answered.
+        """
         if self.call is not None:
             if self.call.done():
                 self.call = None
+                if self.mission is not None:
+                    self.mission.acknowledged(self.now())
             elif self.wall.now().nanoseconds * 1e-9 - self.call_since > CALL_TIMEOUT:
                 self.get_logger().error(f'trial {self.trial_id}: no answer from the server '
                                         f'within {CALL_TIMEOUT:g} s; going on')
@@ -324,12 +330,14 @@ class DroneNode(Node):
                 return
         if not self.calls:
             return
-        action = self.calls.popleft()
+        action = self.calls[0]
         client = self.commands[action.kind]
         if not client.service_is_ready():
-            self.get_logger().error(f'trial {self.trial_id}: {client.srv_name} is not served '
-                                    '(is the Crazyswarm2 server running?)',
-                                    throttle_duration_sec=2.0)
+            self.get_logger().warning(f'trial {self.trial_id}: waiting for {client.srv_name} '
+                                      '(is the Crazyswarm2 server running?)',
+                                      throttle_duration_sec=2.0)
+            return
+        self.calls.popleft()
         x, y, z = action.position
         duration = _duration(action.duration)
         if action.kind == 'takeoff':

@@ -68,6 +68,9 @@ class FlightConfig:
     """Extra time after a planned move's duration before the drone gives up waiting, s."""
     remain_valid: float = 1.0
     """remain_valid_millisecs of notify_setpoints_stop, s."""
+    settle: float = 0.3
+    """Streaming modes: the carrot rests on the goal this long before the flight ends, s (the
+    drone comes to rest there, so that it lands on the goal)."""
 
     def validate(self) -> 'FlightConfig':
         """
@@ -87,7 +90,8 @@ class FlightConfig:
         if self.command_mode not in COMMAND_MODES:
             raise ConfigError(f'command_mode must be one of {COMMAND_MODES}, got '
                               f'{self.command_mode!r}')
-        for name in ('max_lag', 'tolerance', 'max_tick', 'command_timeout', 'remain_valid'):
+        for name in ('max_lag', 'tolerance', 'max_tick', 'command_timeout', 'remain_valid',
+                     'settle'):
             if not getattr(self, name) > 0.0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         return self
@@ -142,6 +146,7 @@ class Mission:
         self._waiting_since: float | None = None
         self._waypoint = 1
         self._last: float | None = None
+        self._at_goal: float | None = None
         self.carrot = self.points[0].copy()
 
     # ----------------------------------------------------------------------------- geometry
@@ -180,6 +185,16 @@ class Mission:
     def _fail(self, why: str) -> None:
         self.failed = self.failed or why
 
+    def _up(self, position: Sequence[float] | None) -> bool:
+        """
+        Return whether the take-off is done: at cruise height, within max_lag of the start.
+
+        The drone takes off where it stands, which may be a few centimetres off the start node.
+        """
+        cfg = self.config
+        return (position is not None and abs(position[2] - cfg.height) <= cfg.tolerance
+                and math.dist(position[:2], self.points[0][:2]) <= cfg.max_lag)
+
     def _near(self, position: Sequence[float] | None, point: Sequence[float]) -> bool:
         return position is not None and math.dist(position, point) <= self.config.tolerance
 
@@ -199,10 +214,26 @@ class Mission:
             self.phase = 'done'
         return out
 
+    def acknowledged(self, now: float) -> None:
+        """
+        Say that the server has answered the last command, at ``now``.
+
+        The wait for the command's effect (the take-off height, a waypoint, the touchdown)
+        starts from here, not from when the command was made: the call may have waited for the
+        service to be discovered.
+        """
+        if self._waiting_since is not None:
+            self._waiting_since = now
+
     def end(self) -> None:
-        """End the flight at the next step, where the drone is (as at the deadline)."""
-        self.ended = True
-        self.deadline = -math.inf
+        """
+        End the flight at the next step, where the drone is (as at the deadline).
+
+        A landing under way goes on: it is the end of the flight already.
+        """
+        if self.phase in ('takeoff', 'cruise'):
+            self.ended = True
+            self.deadline = -math.inf
 
     def step(self, now: float, position: Sequence[float] | None) -> list[Action]:
         """
@@ -246,7 +277,7 @@ class Mission:
             self._sent = True
             self._waiting_since = now
             return [Action('takeoff', tuple(self.points[0]), duration=duration)]
-        if self._near(position, self.points[0]):
+        if self._up(position):
             self.phase = 'cruise'
             self._waiting_since = None
             self._sent = False
@@ -260,15 +291,18 @@ class Mission:
                        position: Sequence[float] | None) -> list[Action]:
         cfg = self.config
         kind = cfg.command_mode
-        if self._s >= self.length - 1e-9 and self._near(position, self.goal):
-            return self._stop(now, position, streaming=True)
+        if self._s >= self.length - 1e-9:
+            self._at_goal = now if self._at_goal is None else self._at_goal
+            if now - self._at_goal >= cfg.settle and self._near(position, self.goal):
+                return self._stop(now, position, streaming=True)
         step = cfg.speed * dt
         if position is not None:
             ahead = math.dist(self.carrot, position)
             step = max(0.0, min(step, cfg.max_lag - ahead))
         step = min(step, self.length - self._s)
-        moving = step > 1e-12
         self._s += step
+        # Feed-forward only while the carrot moves on: it rests on the goal at zero velocity.
+        moving = step > 1e-12 and self._s < self.length - 1e-9
         self.carrot = self._at(self._s)
         velocity = (tuple(float(v) for v in self._direction(self._s) * cfg.speed)
                     if moving and kind == 'full_state' else (0.0, 0.0, 0.0))

@@ -67,6 +67,11 @@ POSE_QOS = qos_profile_sensor_data
 #: publishes it and crazyflie_py subscribes.
 ROBOT_POSE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: What a drone subscribes its own position with (from /<drone>/pose or /tf): reliable, as
+#: the publishers, and keep last 1, so that a drone busy for a moment reads the newest pose next
+#: instead of working through a backlog of old ones.
+OWN_POSE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: A robot's status on /<name>/status: reliable, volatile, depth 10, as Crazyswarm2's server.
 STATUS_QOS = ROBOT_POSE_QOS
 #: /tf: reliable and volatile, as tf2_ros' TransformBroadcaster and TransformListener, with a

@@ -2,10 +2,11 @@
 Find a running Crazyswarm2 server and read its fleet, as crazyflie_py does.
 
 :func:`probe_server` joins the ROS graph of a domain, waits (bounded) for the node
-``/crazyflie_server``, finds the robots from the services of type StartTrajectory
-(``/<name>/start_trajectory``), reads each robot's ``robots.<name>.initial_position`` and
-``robots.<name>.uri`` through the server's parameter services, and tells whether a ``/clock``
-is published (a simulator) or not (real Crazyflies).
+``/crazyflie_server``, lists its fleet parameters (``robots.<name>.initial_position``, and
+``robots.<name>.enabled`` where declared), waits until every enabled robot serves
+``/<name>/start_trajectory`` (the services crazyflie_py finds robots by), reads each robot's
+``robots.<name>.initial_position`` and ``robots.<name>.uri``, and tells whether a ``/clock`` is
+published (a simulator) or not (real Crazyflies).
 """
 
 from __future__ import annotations
@@ -59,20 +60,30 @@ def probe_server(domain_id: int, timeout: float = 30.0) -> ServerInfo:
 
         wait(f'node /{SERVER_NODE}',
              lambda: SERVER_NODE in node.get_node_names())
-        names: list[str] = []
-
-        def robots_found() -> bool:
-            names[:] = sorted(
-                srv[1:-len('/start_trajectory')]
-                for srv, types in node.get_service_names_and_types()
-                if _START_TRAJECTORY in types and srv.endswith('/start_trajectory')
-                and srv.count('/') == 2 and srv != '/all/start_trajectory')
-            return bool(names)
-
-        wait('robots (services of type StartTrajectory)', robots_found)
         client = AsyncParameterClient(node, SERVER_NODE)
-        wait(f'parameter services of /{SERVER_NODE}',
-             lambda: client.services_are_ready())
+        wait(f'parameter services of /{SERVER_NODE}', client.services_are_ready)
+        future = client.list_parameters(['robots'], 10)
+        wait(f'answer of /{SERVER_NODE}/list_parameters', future.done)
+        listed = future.result().result.names
+        fleet = sorted({n.split('.')[1] for n in listed
+                        if n.startswith('robots.') and n.endswith('.initial_position')})
+        if not fleet:
+            raise AstopError(f'/{SERVER_NODE} has no robots.<name>.initial_position parameters')
+        future = client.get_parameters([f'robots.{n}.enabled' for n in fleet])
+        wait(f'answer of /{SERVER_NODE}/get_parameters', future.done)
+        enabled = [v.type != ParameterType.PARAMETER_BOOL or v.bool_value
+                   for v in future.result().values]
+        names = [n for n, on in zip(fleet, enabled) if on]
+
+        def served() -> set[str]:
+            return {srv[1:-len('/start_trajectory')]
+                    for srv, types in node.get_service_names_and_types()
+                    if _START_TRAJECTORY in types and srv.endswith('/start_trajectory')}
+
+        # crazyflie_py finds the robots from these services; wait until every one is served.
+        wait('the StartTrajectory services of robots '
+             f'{", ".join(sorted(set(names) - served()) or names)}',
+             lambda: set(names) <= served())
         keys = [f'robots.{n}.{k}' for n in names for k in ('initial_position', 'uri')]
         future = client.get_parameters(keys)
         wait(f'answer of /{SERVER_NODE}/get_parameters', future.done)

@@ -81,8 +81,8 @@ PARAMS = (
           low=10.0, high=2000.0),
     Param('pose_rate', 100.0, 'Rate of /clock, /poses and /tf, Hz of sim time',
           read_only=True, low=1.0, high=1000.0),
-    Param('robot_pose_rate', 100.0, 'Rate of every <name>/pose, Hz of sim time (at most '
-          'pose_rate)', read_only=True, low=1.0, high=1000.0),
+    Param('robot_pose_rate', 50.0, 'Rate of every <name>/pose, Hz of sim time (at most '
+          'pose_rate; a real server logs it at 10 Hz)', read_only=True, low=1.0, high=1000.0),
     Param('status_rate', 10.0, 'Rate of every <name>/status, Hz of sim time', read_only=True,
           low=0.1, high=100.0),
     Param('publish_tf', True, 'Publish /tf (world -> <name>)', read_only=True),
@@ -313,10 +313,12 @@ class WorldNode(Node):
         def handler(kind: str) -> Callable:
             return lambda request, response: self._on_call(prefix, indices, kind, request,
                                                            response)
-        for kind, srv in (('takeoff', Takeoff), ('land', Land), ('go_to', GoTo),
+        # notify_setpoints_stop first: the executor serves ready services in creation order,
+        # and clients send it just before the land or go_to that follows it.
+        for kind, srv in (('notify_setpoints_stop', NotifySetpointsStop), ('takeoff', Takeoff),
+                          ('land', Land), ('go_to', GoTo),
                           ('upload_trajectory', UploadTrajectory),
-                          ('start_trajectory', StartTrajectory),
-                          ('notify_setpoints_stop', NotifySetpointsStop), ('arm', Arm),
+                          ('start_trajectory', StartTrajectory), ('arm', Arm),
                           ('emergency', Empty)):
             self.create_service(srv, f'/{prefix}/{kind}', handler(kind))
 
@@ -486,12 +488,17 @@ class WorldNode(Node):
             except CommandRefused as exc:
                 log.warning(f'{drone_topic(self.names[i], "cmd_*")}: {exc}',
                             throttle_duration_sec=1.0)
+        # A notify_setpoints_stop goes before the commands that came with it (two services
+        # are not ordered on the wire; a radio link to a real Crazyflie keeps their order).
+        calls.sort(key=lambda call: call[1] != 'notify_setpoints_stop')
         for label, kind, i, fn in calls:
             self.waived[i] = False
             try:
                 fn(now, i)
             except CommandRefused as exc:
                 log.error(f'{label}: {exc}')
+            else:
+                log.debug(f'{label}: accepted at {now:.3f} s')
             if kind == 'notify_setpoints_stop':
                 self.cutoff[i] = now
         for i, out in enumerate(cmd.update(now)):

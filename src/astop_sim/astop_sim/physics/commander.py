@@ -289,7 +289,7 @@ class Commander:
         """
         r = self.robots[i]
         self._high_level(r)
-        if r.flying or r.low_level or self.motors_on[i]:
+        if r.flying or r.low_level:  # the planner is not idle (a touchdown may still end)
             raise CommandRefused('the robot is flying already')
         duration = self._check_duration(duration)
         start = self.positions[i]
