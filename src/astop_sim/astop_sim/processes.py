@@ -5,18 +5,108 @@ Each process runs in its own session (process group) with its output in a log fi
 stopping it also stops anything it re-executed or spawned. :class:`ProcessGroup` is a context
 manager: leaving it, normally or by an exception, stops every process it started (SIGINT,
 then SIGTERM, then SIGKILL, each after a bounded wait).
+
+Nothing outlives the owner (the process that made the group), however it ends:
+
+* Leaving the group by an exception, :class:`Interrupted` included (SIGINT, SIGTERM or SIGHUP
+  under :func:`interrupt_on_signals`), stops everything in order. A second signal while it
+  stops is held until the stop is done, so it cannot cut the stop short.
+* If the owner is killed (SIGKILL, a crash), each process gets SIGTERM from the kernel at
+  once (Linux ``PR_SET_PDEATHSIG``, set between fork and exec; an exec keeps it, so the ROS
+  wheels' bootstrap re-exec and ``ros2 run``'s exec do too), which the stack's nodes handle
+  as a clean shutdown (the recorder finishes its bag). And a watchdog (:mod:`astop_sim.watchdog`,
+  its own session, started with the first process) notices the owner is gone, waits up to
+  ``grace`` s, and SIGKILLs whatever is left that carries the group's environment marker
+  (:attr:`ProcessGroup.marker`): grandchildren, and processes that were stopped (SIGSTOP)
+  or hung.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
 import pathlib
+import secrets
 import signal
 import subprocess
+import sys
+import threading
 import time
-from typing import Mapping, Sequence
+from typing import Iterator, Mapping, Sequence
 
 from astop_policy.core.errors import AstopError
+
+#: Prefix of the environment variable that marks the processes of one group (and what they
+#: start): ``ASTOP_PROCESS_GROUP_<token>=1``.
+MARKER_PREFIX = 'ASTOP_PROCESS_GROUP_'
+#: Signals that stop a session in order: Ctrl-C, ``kill``/``timeout``/CI cancel, hang-up.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_PR_SET_PDEATHSIG = 1
+try:
+    _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith('linux') else None
+except OSError:  # pragma: no cover - no C library to load
+    _LIBC = None
+
+
+class Interrupted(KeyboardInterrupt):
+    """
+    A stop signal (SIGINT, SIGTERM or SIGHUP) arrived; raised by :func:`interrupt_on_signals`.
+
+    It is a KeyboardInterrupt, so code that stops on Ctrl-C stops on all three.
+
+    :param signum: the signal number.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def interrupt_on_signals(signals: Sequence[int] = STOP_SIGNALS) -> Iterator[None]:
+    """
+    Raise :class:`Interrupted` in the main thread on each of ``signals``; restore on leaving.
+
+    Outside the main thread (where Python cannot set handlers) it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in signals}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[list[int]]:
+    """Hold stop signals (main thread): they are noted in the yielded list, not acted on."""
+    held: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+    old = {s: signal.signal(s, lambda signum, frame: held.append(signum))
+           for s in STOP_SIGNALS}
+    try:
+        yield held
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _child_setup(parent: int) -> None:
+    """In the child between fork and exec: SIGTERM when the parent dies (Linux)."""
+    if _LIBC is not None:
+        _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the death signal was armed
+        os._exit(1)
 
 
 def executable(package: str, name: str) -> str:
@@ -69,31 +159,73 @@ def dds_profile() -> str | None:
 
 class ProcessGroup:
     """
-    Processes started for one session, all stopped on exit.
+    Processes started for one session, all stopped on exit, even if the owner is killed.
+
+    Start processes from the main thread (or a thread that outlives the group): the kernel's
+    death signal follows the thread that started a process, not the whole owner process.
 
     :param log_dir: directory of the per-process log files.
     :param env: environment of the processes (default: this process's). Unless it sets
         FASTRTPS_DEFAULT_PROFILES_FILE, the processes get the stack's Fast DDS profile
         (:func:`dds_profile`: fast reliable repairs under load).
+    :param grace: default wait of :meth:`stop` before it escalates a signal, and how long
+        the watchdog lets the processes exit on their own once the owner is gone, before it
+        SIGKILLs them, s.
     """
 
     def __init__(self, log_dir: str | os.PathLike[str],
-                 env: Mapping[str, str] | None = None) -> None:
+                 env: Mapping[str, str] | None = None, grace: float = 5.0) -> None:
         self.log_dir = pathlib.Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
         profile = dds_profile()
         if profile and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in self.env:
             self.env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
+        #: Environment variable set (to '1') for every process of this group.
+        self.marker = MARKER_PREFIX + secrets.token_hex(8)
+        self.watchdog_env = dict(self.env)
+        self.env[self.marker] = '1'
+        self.grace = grace
         self.procs: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, object] = {}
+        self._watchdog: subprocess.Popen | None = None
+        self._watchdog_pipe: int | None = None
+
+    def _start_watchdog(self) -> None:
+        read, write = os.pipe()  # neither end is inherited by the processes started later
+        try:
+            self._watchdog = subprocess.Popen(
+                [sys.executable, '-I', '-S', str(pathlib.Path(__file__).with_name('watchdog.py')),
+                 self.marker, repr(self.grace)], stdin=read, stdout=subprocess.DEVNULL,
+                env=self.watchdog_env, start_new_session=True)
+        except BaseException:
+            os.close(write)
+            raise
+        finally:
+            os.close(read)
+        self._watchdog_pipe = write
+
+    def _stop_watchdog(self) -> None:
+        if self._watchdog_pipe is not None:
+            os.close(self._watchdog_pipe)
+            self._watchdog_pipe = None
+        if self._watchdog is not None:
+            try:  # it finds nothing left and exits at once
+                self._watchdog.wait(timeout=self.grace + 5.0)
+            except subprocess.TimeoutExpired:
+                self._watchdog.kill()
+                self._watchdog.wait()
+            self._watchdog = None
 
     def start(self, name: str, argv: Sequence[str]) -> subprocess.Popen:
         """Start ``argv`` as process ``name``; its output goes to ``<log_dir>/<name>.log``."""
+        if self._watchdog is None:
+            self._start_watchdog()
         log = open(self.log_dir / f'{name}.log', 'wb')
         self._logs[name] = log
+        parent = os.getpid()
         proc = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=lambda: _child_setup(parent))
         self.procs[name] = proc
         return proc
 
@@ -118,8 +250,13 @@ class ProcessGroup:
             except ProcessLookupError:
                 pass
 
-    def stop(self, name: str, grace: float = 5.0) -> int | None:
-        """Stop one process: SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` s."""
+    def stop(self, name: str, grace: float | None = None) -> int | None:
+        """
+        Stop one process: SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` s.
+
+        :param grace: wait per signal, s (default: the group's).
+        """
+        grace = self.grace if grace is None else grace
         proc = self.procs[name]
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if proc.poll() is not None:
@@ -136,20 +273,29 @@ class ProcessGroup:
             pass
         return code
 
-    def stop_all(self, grace: float = 5.0) -> None:
-        """Stop every process, in reverse start order, and close the logs."""
-        for name in reversed(list(self.procs)):
-            self.stop(name, grace)
-        for log in self._logs.values():
-            log.close()
+    def stop_all(self, grace: float | None = None, reraise: bool = True) -> None:
+        """
+        Stop every process, in reverse start order, close the logs, end the watchdog.
+
+        Stop signals that arrive meanwhile are held until everything is stopped, then
+        delivered (unless ``reraise`` is false: the caller is stopping because of one).
+        """
+        with _signals_held() as held:
+            for name in reversed(list(self.procs)):
+                self.stop(name, grace)
+            for log in self._logs.values():
+                log.close()
+            self._stop_watchdog()
+        if held and reraise:
+            signal.raise_signal(held[0])
 
     def __enter__(self) -> 'ProcessGroup':
         """Return self."""
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
         """Stop everything."""
-        self.stop_all()
+        self.stop_all(reraise=exc_type is None)
 
 
 def wait_for(predicate, timeout: float, what: str, interval: float = 0.1) -> None:  # noqa: ANN001
