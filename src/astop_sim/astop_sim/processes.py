@@ -254,6 +254,8 @@ class ProcessGroup:
         """
         Stop one process: SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` s.
 
+        Each signal is followed by SIGCONT, so that a stopped (SIGSTOP) process acts on it.
+
         :param grace: wait per signal, s (default: the group's).
         """
         grace = self.grace if grace is None else grace
@@ -262,6 +264,7 @@ class ProcessGroup:
             if proc.poll() is not None:
                 break
             self.signal(name, sig)
+            self.signal(name, signal.SIGCONT)
             try:
                 proc.wait(timeout=grace)
             except subprocess.TimeoutExpired:
