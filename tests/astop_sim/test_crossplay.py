@@ -1,7 +1,11 @@
-"""The cross-play runner's schedule and command line (no processes started)."""
+"""The cross-play runner's schedule, output folders and command line (no processes started)."""
+
+import pathlib
 
 from astop_policy.core.errors import ConfigError
-from astop_sim.crossplay import arrangements, CrossplayConfig, main, make_schedule, table
+from astop_sim.crossplay import (arrangements, CrossplayConfig, DEFAULT_OUT_ROOT, main,
+                                 make_output_dir, make_schedule, run_session, table,
+                                 what_was_kept)
 import numpy as np
 import pytest
 
@@ -43,3 +47,46 @@ def test_table_reports_normalised_sim_and_game_rewards():
             for r, c in ((1.0, 0), (0.0, 1))]
     text = table('fig3', rows, 2)
     assert 'normalised' in text and '(SP, SP)' in text and '0.500 +- 0.500' in text
+
+
+def test_without_out_every_run_gets_a_new_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    first, second = make_output_dir(''), make_output_dir('')
+    assert first != second and first.parent == second.parent == pathlib.Path(DEFAULT_OUT_ROOT)
+    assert first.is_dir() and second.is_dir()
+
+
+def test_a_new_or_empty_out_is_taken(tmp_path):
+    (tmp_path / 'empty').mkdir()
+    assert make_output_dir(str(tmp_path / 'empty')) == tmp_path / 'empty'
+    assert make_output_dir(str(tmp_path / 'new' / 'run')).is_dir()
+
+
+def test_an_out_that_holds_anything_is_refused_and_left_alone(tmp_path, capsys):
+    (tmp_path / 'fig3').mkdir()
+    (tmp_path / 'fig3' / 'results.jsonl').write_text('{"trial_id": 0}\n')
+    assert main(['--graph', 'fig3', '--out', str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (
+        f'crossplay: error: {tmp_path}: exists and is not empty; a run never writes into an '
+        f'existing output folder (give a new --out, or none for a new {DEFAULT_OUT_ROOT}/'
+        '<date>-<time>)\n')
+    assert (tmp_path / 'fig3' / 'results.jsonl').read_text() == '{"trial_id": 0}\n'
+
+
+def test_a_session_refuses_an_existing_graph_folder(tmp_path):
+    (tmp_path / 'fig3').mkdir()
+    with pytest.raises(ConfigError, match='fig3: exists already; a session never writes'):
+        run_session('fig3', CrossplayConfig(graphs=('fig3',), out=str(tmp_path)))
+
+
+def test_an_unfinished_session_names_its_results_and_the_bag_to_reindex(tmp_path):
+    (tmp_path / 'results.jsonl').write_text('{"trial_id": 0}\n{"trial_id": 1}\n{"tri')
+    done, killed = tmp_path / 'bags' / 'trial_0', tmp_path / 'bags' / 'trial_1'
+    for bag in (done, killed):
+        bag.mkdir(parents=True)
+        (bag / f'{bag.name}.mcap').write_bytes(b'\x89MCAP0\r\n')
+    (done / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    assert what_was_kept(tmp_path) == [
+        f'kept 2 trial result(s) in {tmp_path / "results.jsonl"}',
+        f'the bag {killed} was not finished (its recorder was killed); recover it with: '
+        f'ros2 bag reindex {killed}']

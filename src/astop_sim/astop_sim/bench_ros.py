@@ -171,7 +171,8 @@ def run_trials(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for rtf in args.rtf:
             config = CrossplayConfig(graphs=('fig3',), trials=args.trials, real_time_factor=rtf,
-                                     out=tmp, domain_id=args.domain_id).validate()
+                                     out=f'{tmp}/rtf{rtf:g}', domain_id=args.domain_id
+                                     ).validate()
             start = time.monotonic()
             rows = run_session('fig3', config, log=lambda s: None)
             wall = time.monotonic() - start

@@ -12,12 +12,21 @@ every trial seats policies of pairwise different seeds drawn from ``policies/`` 
 generator. Each reported reward is the mean *normalised simulated* reward over a pairing's
 trials (1.0 = the graph's best joint action), with its standard error; the game reward of
 the same teams' decisions is printed beside it.
+
+Everything goes to a new output folder (``--out``, which must not exist or be empty; by
+default a new ``out/crossplay/<YYYY_MM_DD-HH_MM_SS>``): nothing of an earlier run is ever
+overwritten. SIGINT, SIGTERM and SIGHUP stop every started process in order (exit code
+128 + the signal number); if the runner is killed outright, its processes get SIGTERM from
+the kernel and a watchdog SIGKILLs what is left (:mod:`astop_sim.processes`). A session that
+does not finish keeps the results it has and names the command that recovers an unfinished
+bag.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
 import itertools
 import json
 import math
@@ -29,7 +38,8 @@ from typing import Sequence
 
 from astop_policy.core.errors import AstopError, ConfigError, run_command
 from astop_policy.core.graph import load_graph
-from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
+from astop_sim.processes import (executable, interrupt_on_signals, Interrupted, ProcessGroup,
+                                 ros_args, wait_for)
 import numpy as np
 import yaml
 
@@ -42,6 +52,8 @@ PAIRINGS = {
 PAPER = {('SP', 'SP'): 0.52, ('SP', 'ASTOP'): 0.92, ('ASTOP', 'ASTOP'): 0.84,
          ('SP', 'SP', 'SP'): 0.438, ('SP', 'SP', 'ASTOP'): 0.636,
          ('SP', 'ASTOP', 'ASTOP'): 0.746}
+#: Where the output folders of runs without --out go, one per run.
+DEFAULT_OUT_ROOT = 'out/crossplay'
 
 
 @dataclasses.dataclass
@@ -61,8 +73,9 @@ class CrossplayConfig:
     """Sim seconds per wall second of the world (0: as fast as possible)."""
     trial_timeout: float = 30.0
     """Sim-time budget of one trial, s."""
-    out: str = 'out/crossplay'
-    """Directory for logs, schedules and the results files."""
+    out: str = ''
+    """Directory for logs, schedules, results and bags; it must not exist or be empty ('': a
+    new DEFAULT_OUT_ROOT/<YYYY_MM_DD-HH_MM_SS>)."""
     domain_id: int = -1
     """ROS_DOMAIN_ID of the session's processes (-1: keep the environment's)."""
     record: str = 'none'
@@ -90,6 +103,34 @@ class CrossplayConfig:
         if not -1 <= self.domain_id <= 232:
             raise ConfigError(f'domain_id must be in 0..232 (or -1), got {self.domain_id}')
         return self
+
+
+def make_output_dir(out: str) -> pathlib.Path:
+    """
+    Create the output folder of one run and return it; a folder that holds anything is refused.
+
+    :param out: the folder; '' for a new ``out/crossplay/<YYYY_MM_DD-HH_MM_SS>`` (``_2``,
+        ``_3`` ... appended when that exists), as ``ros2 bag record`` names its bags.
+    :raises ConfigError: when ``out`` exists and is not an empty directory.
+    """
+    if not out:
+        stamp = datetime.datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
+        for n in itertools.count(1):
+            path = pathlib.Path(DEFAULT_OUT_ROOT) / (stamp if n == 1 else f'{stamp}_{n}')
+            try:
+                path.mkdir(parents=True)
+            except FileExistsError:
+                continue
+            return path
+    path = pathlib.Path(out)
+    if path.is_dir() and not any(path.iterdir()):
+        return path
+    if path.exists() or path.is_symlink():
+        raise ConfigError(f'{path}: exists and is not empty; a run never writes into an existing '
+                          'output folder (give a new --out, or none for a new '
+                          f'{DEFAULT_OUT_ROOT}/<date>-<time>)')
+    path.mkdir(parents=True)
+    return path
 
 
 def arrangements(pairing: Sequence[str]) -> list[tuple[str, ...]]:
@@ -146,20 +187,28 @@ def make_schedule(graph: str, config: CrossplayConfig, drones: list[str],
 
 
 def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dict]:  # noqa: ANN001
-    """Run every trial of one graph; return the referee's result rows."""
+    """
+    Run every trial of one graph; return the referee's result rows.
+
+    Everything goes to a new folder ``<config.out>/<graph_name>``.
+
+    :raises ConfigError: when that folder exists (nothing is ever overwritten).
+    """
     graph = load_graph(graph_name)
     n = graph.n_agents
     drones = [f'cf{i}' for i in range(n)]
     out = pathlib.Path(config.out) / graph_name
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True)
+    except FileExistsError:
+        raise ConfigError(f'{out}: exists already; a session never writes into an existing '
+                          'folder (give a new --out)') from None
     rng = np.random.default_rng([config.seed, n])
     schedule, files = make_schedule(graph_name, config, drones, rng)
     schedule_file = out / 'schedule.yaml'
     schedule_file.write_text(yaml.safe_dump(
         [{k: e[k] for k in ('drones', 'seats', 'policy_ids')} for e in schedule]))
     results_file = out / 'results.jsonl'
-    if results_file.exists():
-        results_file.unlink()
     env = dict(os.environ)
     if config.domain_id >= 0:
         env['ROS_DOMAIN_ID'] = str(config.domain_id)
@@ -228,6 +277,47 @@ def _read_rows(path: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def unfinished_bags(out: pathlib.Path) -> list[pathlib.Path]:
+    """Return the bags under ``out/bags`` whose recorder never finished them (no metadata)."""
+    bags = out / 'bags'
+    if not bags.is_dir():
+        return []
+    return [b for b in sorted(bags.iterdir()) if b.is_dir() and not (b / 'metadata.yaml').exists()
+            and any(f.suffix in ('.mcap', '.db3') for f in b.iterdir())]
+
+
+def what_was_kept(out: pathlib.Path) -> list[str]:
+    """
+    Say what a session that did not finish left in ``out``: results kept, bags to recover.
+
+    :param out: the session's folder (``<config.out>/<graph>``).
+    :returns: one line each (the kept results, one per unfinished bag with the command that
+        recovers it).
+    """
+    lines = []
+    results = out / 'results.jsonl'
+    if results.exists():
+        rows = 0
+        for line in results.read_text(errors='replace').splitlines():
+            try:
+                rows += isinstance(json.loads(line), dict)
+            except ValueError:  # a line cut short by a crash
+                pass
+        lines.append(f'kept {rows} trial result(s) in {results}')
+    for bag in unfinished_bags(out):
+        lines.append(f'the bag {bag} was not finished (its recorder was killed); recover it '
+                     f'with: ros2 bag reindex {bag}')
+    return lines
+
+
+def _say(line: str) -> None:
+    """Print one line on stderr; a closed terminal (after SIGHUP) is no error."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        pass
+
+
 def table(graph_name: str, rows: list[dict], trials: int) -> str:
     """Return the pairing table of one graph (Table 2 or 3), computed in simulation."""
     n = len(rows[0]['drones']) if rows else 0
@@ -264,7 +354,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int, default=0, help='seed of the team draws')
     parser.add_argument('--policies', default='',
                         help='policy directory (default: ./policies, else the installed copy)')
-    parser.add_argument('--out', default='out/crossplay', help='output directory')
+    parser.add_argument('--out', default='',
+                        help='output folder, new or empty (default: a new '
+                        f'{DEFAULT_OUT_ROOT}/<date>-<time>)')
     parser.add_argument('--domain-id', type=int, default=-1, help='ROS_DOMAIN_ID to use')
     parser.add_argument('--record', choices=['none', 'session', 'trial'], default='none',
                         help='record bags: one per graph session, or one per trial')
@@ -284,13 +376,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def session() -> int:
         config.validate()
+        config.out = str(make_output_dir(config.out))
+        print(f'output folder: {config.out}', flush=True)
         tables = []
         for graph_name in config.graphs:
             print(f'{graph_name}: {len(PAIRINGS[graph_name]) * trials} trials '
                   f'({trials} per pairing), world at real-time factor '
                   f'{config.real_time_factor:g}', flush=True)
             start = time.monotonic()
-            rows = run_session(graph_name, config, lambda s: print(s, flush=True))
+            try:
+                rows = run_session(graph_name, config, lambda s: print(s, flush=True))
+            except BaseException as exc:
+                if not isinstance(exc, ConfigError):
+                    for line in what_was_kept(pathlib.Path(config.out) / graph_name):
+                        _say(f'crossplay: {line}')
+                if isinstance(exc, Interrupted):
+                    _say(f'crossplay: interrupted by {exc}; every started process was stopped')
+                    return 128 + exc.signum
+                raise
             wall = time.monotonic() - start
             tables.append(table(graph_name, rows, trials)
                           + f'\n  {len(rows)} trials in {wall:.0f} s wall '
@@ -299,8 +402,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print('\n' + '\n\n'.join(tables))
         return 0
 
-    return run_command('crossplay', session,
-                       'interrupted; every started process was stopped')
+    with interrupt_on_signals():  # SIGINT, SIGTERM, SIGHUP: stop every process, then exit
+        return run_command('crossplay', session,
+                           'interrupted; every started process was stopped')
 
 
 if __name__ == '__main__':
