@@ -1,9 +1,11 @@
 """
-``ros2 run astop_sim bag``: info, plot, record and play of trial bags.
+``ros2 run astop_sim bag``: info, plot, reindex, record and play of trial bags.
 
 * ``bag info BAG [--json]``: files, storage, duration, topics with types, counts and QoS, and
   the trials found (from /trial and /trial_result).
 * ``bag plot BAG [--trial ID] [--graph FILE] [-o OUT.png]``: a top-down PNG of one trial.
+* ``bag reindex BAG_DIRECTORY [-s {mcap,sqlite3}]``: rebuild a bag whose recorder was killed
+  (``ros2 bag reindex``; :mod:`astop_sim.bag.reindex`).
 * ``bag record ...``: the recorder (``ros2 run astop_sim recorder``), same arguments.
 * ``bag play BAG ...``: the replay tool (``ros2 run astop_sim replay``), same arguments.
 
@@ -42,6 +44,13 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reindex(args: argparse.Namespace) -> int:
+    from astop_sim.bag.reindex import format_report, reindex
+
+    print(format_report(reindex(args.bag_directory, args.storage)))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """
     Entry point of the ``bag`` command.
@@ -69,6 +78,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                       "with the trial's fingerprint)")
     plot.add_argument('-o', '--output', help='PNG path (default: <bag>_trial<id>.png)')
     plot.set_defaults(run=_plot)
+    reindex = sub.add_parser('reindex', help='rebuild a bag whose recorder was killed')
+    reindex.add_argument('bag_directory', help='bag to reindex')
+    reindex.add_argument('-s', '--storage', choices=['mcap', 'sqlite3'],
+                         help='storage identifier (default: the storage of the files found)')
+    reindex.set_defaults(run=_reindex)
     sub.add_parser('record', help='record trial topics (the recorder; see bag record -h)')
     sub.add_parser('play', help='replay a bag (the replay tool; see bag play -h)')
     args = parser.parse_args(argv)

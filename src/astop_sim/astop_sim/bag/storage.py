@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
+import sqlite3
 from typing import Iterable, Iterator, Mapping, Sequence
 
 from astop_sim.bag.errors import BagError
@@ -128,6 +129,29 @@ class BagWriter:
         self._writer.write(conn, timestamp, data)
         self.counts[conn.topic] += 1
 
+    def flush(self) -> None:
+        """
+        Put every message written so far on disk, in a form ``ros2 bag reindex`` recovers.
+
+        MCAP: the open chunk is closed (with its message index) and the file buffer flushed;
+        sqlite3: the transaction is committed. A writer killed afterwards (SIGKILL) loses only
+        what it wrote after this call. (rosbags itself writes MCAP chunks of 1 MiB and commits
+        sqlite3 only when the bag is closed; this reaches into its storage writers, pinned at
+        rosbags 0.11.9, and a unit test checks the result on disk.)
+        """
+        storage = self._writer.storage
+        if self.closed or storage is None:
+            return
+        try:
+            if self.storage == 'mcap':
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+            else:
+                storage.conn.commit()
+        except (OSError, sqlite3.Error) as exc:
+            raise BagError(f'{self.path}: cannot write to disk ({one_line(exc)})') from None
+
     @property
     def message_count(self) -> int:
         """Messages written so far."""
@@ -164,8 +188,9 @@ def _open_error(path: pathlib.Path, exc: BaseException) -> BagError:
         files = [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
         path = files[0] if len(files) == 1 else path
     if 'end magic' in text or 'Truncated' in text or 'malformed' in text:
+        bag = path.parent if path.is_file() else path
         what = ('truncated or corrupt (a recording that was killed, e.g. by SIGKILL, is never '
-                'finished)')
+                f'finished; recover it with: ros2 bag reindex {bag})')
     elif 'magic is invalid' in text or 'not a database' in text:
         what = 'not an MCAP or sqlite3 bag file'
     else:

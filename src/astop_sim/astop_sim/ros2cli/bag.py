@@ -1,5 +1,5 @@
 """
-``ros2 bag record|play|info``, backed by the project's rosbags-based recorder and replay tool.
+``ros2 bag record|play|info|reindex``, backed by the project's rosbags-based bag tools.
 
 ros2bag's common options, with its names:
 
@@ -10,6 +10,10 @@ ros2bag's common options, with its names:
   [--start-offset S]``: runs ``astop_sim replay`` (which also takes --wait-for-subscriber).
 * ``ros2 bag info BAG``: files, storage, duration, topics with types and counts (and the
   cross-play trials found).
+* ``ros2 bag reindex BAG_DIRECTORY [-s {mcap,sqlite3}]``: recreates metadata.yaml, and first
+  rebuilds an MCAP file left unfinished by a killed recorder (original kept as ``.orig``);
+  prints what it recovered (:mod:`astop_sim.bag.reindex`). Without ``-s`` the storage is
+  told from the files.
 
 record and play replace this process with the program (as ``ros2 run`` does), so SIGINT and
 SIGTERM reach it directly and it closes the bag itself. Where ROS 2 Jazzy is installed, the
@@ -98,11 +102,30 @@ def _info_main(args: argparse.Namespace) -> Result:
     return 0
 
 
+def _add_reindex_arguments(parser: ArgumentParser) -> None:
+    parser.add_argument('bag_directory', help='bag to reindex')
+    parser.add_argument('-s', '--storage', choices=['mcap', 'sqlite3'],
+                        help='storage identifier (default: the storage of the files found)')
+
+
+def _reindex_main(args: argparse.Namespace) -> Result:
+    from astop_policy.core.errors import AstopError
+    from astop_sim.bag.reindex import format_report, reindex
+
+    try:
+        print(format_report(reindex(args.bag_directory, args.storage)))
+    except AstopError as error:
+        return str(error)
+    return 0
+
+
 SUB_VERBS = {
     'record': SubVerb('Record ROS data to a bag', _add_record_arguments, _record_main),
     'play': SubVerb('Play back ROS data from a bag', _add_play_arguments, _play_main),
     'info': SubVerb('Print information about a bag to the screen', _add_info_arguments,
                     _info_main),
+    'reindex': SubVerb('Reconstruct metadata file for a bag', _add_reindex_arguments,
+                       _reindex_main),
 }
 """The sub-verbs of ``ros2 bag``."""
 
