@@ -230,7 +230,7 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
             group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args(dict(
                 sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
                 split_by_trial=config.record == 'trial', storage=config.storage,
-                drones=drones)))
+                drones=drones)), grace=30.0)  # time to write what it holds and finish the bag
             recorder = group.procs['recorder']
             wait_for(lambda: 'recording ' in group.log('recorder') or recorder.poll() is not None,
                      60.0, 'the recorder to subscribe')

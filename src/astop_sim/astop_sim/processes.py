@@ -16,9 +16,9 @@ Nothing outlives the owner (the process that made the group), however it ends:
   wheels' bootstrap re-exec and ``ros2 run``'s exec do too), which the stack's nodes handle
   as a clean shutdown (the recorder finishes its bag). And a watchdog (:mod:`astop_sim.watchdog`,
   its own session, started with the first process) notices the owner is gone, waits up to
-  ``grace`` s, and SIGKILLs whatever is left that carries the group's environment marker
-  (:attr:`ProcessGroup.marker`): grandchildren, and processes that were stopped (SIGSTOP)
-  or hung.
+  the longest ``grace`` of the processes, and SIGKILLs whatever is left that carries the
+  group's environment marker (:attr:`ProcessGroup.marker`): grandchildren, and processes
+  that were stopped (SIGSTOP) or hung.
 """
 
 from __future__ import annotations
@@ -187,6 +187,7 @@ class ProcessGroup:
         self.env[self.marker] = '1'
         self.grace = grace
         self.procs: dict[str, subprocess.Popen] = {}
+        self.graces: dict[str, float] = {}
         self._logs: dict[str, object] = {}
         self._watchdog: subprocess.Popen | None = None
         self._watchdog_pipe: int | None = None
@@ -211,16 +212,26 @@ class ProcessGroup:
             self._watchdog_pipe = None
         if self._watchdog is not None:
             try:  # it finds nothing left and exits at once
-                self._watchdog.wait(timeout=self.grace + 5.0)
+                self._watchdog.wait(timeout=max([self.grace, *self.graces.values()]) + 5.0)
             except subprocess.TimeoutExpired:
                 self._watchdog.kill()
                 self._watchdog.wait()
             self._watchdog = None
 
-    def start(self, name: str, argv: Sequence[str]) -> subprocess.Popen:
-        """Start ``argv`` as process ``name``; its output goes to ``<log_dir>/<name>.log``."""
+    def start(self, name: str, argv: Sequence[str],
+              grace: float | None = None) -> subprocess.Popen:
+        """
+        Start ``argv`` as process ``name``; its output goes to ``<log_dir>/<name>.log``.
+
+        :param grace: how long it may take to stop, s (default: the group's), e.g. a recorder
+            finishing its bag.
+        """
         if self._watchdog is None:
             self._start_watchdog()
+        if grace is not None:
+            self.graces[name] = grace
+            if grace > self.grace:  # the watchdog waits for the slowest
+                os.write(self._watchdog_pipe, f'grace {grace!r}\n'.encode())
         log = open(self.log_dir / f'{name}.log', 'wb')
         self._logs[name] = log
         parent = os.getpid()
@@ -256,9 +267,10 @@ class ProcessGroup:
 
         Each signal is followed by SIGCONT, so that a stopped (SIGSTOP) process acts on it.
 
-        :param grace: wait per signal, s (default: the group's).
+        :param grace: wait per signal, s (default: the one it was started with, else the
+            group's).
         """
-        grace = self.grace if grace is None else grace
+        grace = self.graces.get(name, self.grace) if grace is None else grace
         proc = self.procs[name]
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if proc.poll() is not None:

@@ -3,7 +3,8 @@ Stop what a :class:`~astop_sim.processes.ProcessGroup` started once its owner is
 
 Run by the group as ``python -I -S watchdog.py MARKER GRACE`` (standard library only, no
 site-packages, so no ROS bootstrap re-exec; it starts in a few milliseconds). Its standard
-input is the read end of a pipe whose only writer is the owner: it reads until end of file,
+input is the read end of a pipe whose only writer is the owner (which may write lines
+``grace S`` to make it wait longer for a slow process): it reads until end of file,
 which happens when the owner closes the pipe after stopping its processes, or when the owner
 dies in any way, SIGKILL included. Then it looks for every live process whose environment
 holds ``MARKER`` (the group sets it for each process it starts, and those pass it on to what
@@ -75,8 +76,10 @@ def main(argv: list) -> int:
     marker, grace = argv[1], float(argv[2])
     for sig in (signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
-    while sys.stdin.buffer.read(4096):
-        pass
+    for line in sys.stdin.buffer:  # 'grace S' raises the wait for a slower process
+        words = line.split()
+        if len(words) == 2 and words[0] == b'grace':
+            grace = max(grace, float(words[1]))
     reap(marker, grace)
     return 0
 
