@@ -60,6 +60,14 @@ class Session:
             return []
         return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
+    def recorded(self, name: str) -> tuple[int, int]:
+        """Return (written, received) from recorder ``name``'s 'recorded N of M messages'."""
+        log = self.group.log(name)
+        assert 'recorded ' in log, f'{name} did not report its counts:\n{log[-2000:]}'
+        words = log.rsplit('recorded ', 1)[1].split()
+        assert words[1] == 'of' and words[3] == 'messages', log[-500:]
+        return int(words[0]), int(words[2])
+
     def logs(self) -> str:
         """Return the tail of every process log, for failure messages."""
         return '\n'.join(f'--- {name}\n{self.group.log(name)[-1500:]}'

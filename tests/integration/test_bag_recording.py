@@ -78,10 +78,9 @@ def test_sigterm_mid_trial_leaves_a_complete_bag_that_opens(session, tmp_path):
     assert not results.exists(), 'the trial ended before the signal; not mid-trial'
     session.group.signal('recorder', signal.SIGTERM)
     assert session.group.wait('recorder', 20) == 0, session.group.log('recorder')
-    log = session.group.log('recorder')
-    received = int(log.split('received ')[1].split()[0])
+    written, received = session.recorded('recorder')
     info = bag_info(bag)  # opens: the MCAP summary and metadata.yaml were written
-    assert info.message_count == received > 0
+    assert info.message_count == written == received > 0
     assert (bag / 'metadata.yaml').is_file()
     counts = {t.name: t.count for t in info.topics}
     assert counts['/trial'] == 1 and '/trial_result' not in counts

@@ -188,7 +188,8 @@ def is_shutdown_race(exc: BaseException) -> bool:
 
 
 def node_main(name: str, make_node: Callable[[], Node],
-              spin: Callable[[Node], None] = rclpy.spin, args: list[str] | None = None) -> int:
+              spin: Callable[[Node], None] = rclpy.spin, args: list[str] | None = None,
+              signal_handler_options: Any = None) -> int:  # noqa: ANN401
     """
     Run the Jazzy node idiom: init, create, spin until shut down, destroy, try_shutdown.
 
@@ -199,11 +200,14 @@ def node_main(name: str, make_node: Callable[[], Node],
     :param make_node: creates the node (after rclpy.init).
     :param spin: runs the node until shutdown (default: rclpy.spin).
     :param args: command-line arguments for rclpy.init.
+    :param signal_handler_options: rclpy.init's (default: rclpy's SIGINT and SIGTERM handlers,
+        which shut the context down; ``SignalHandlerOptions.NO`` for a node that handles the
+        signals itself and needs the context until it has finished).
     :returns: the process exit code.
     """
     node = None
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=signal_handler_options)
         node = make_node()
         spin(node)
     except AstopError as exc:

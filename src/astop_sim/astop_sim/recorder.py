@@ -30,9 +30,15 @@ Throughput: the subscriptions are not run by an rclpy executor; one thread waits
 them and takes every queued message of each ready subscription in a batch, which costs a
 fraction of an executor callback per message, and hands the batches to a writing thread, so
 that slow writes (a new topic's metadata, an MCAP chunk flush, a bag split) never hold up
-taking. SIGINT and SIGTERM stop it cleanly: the
-messages still queued are taken and written, and the bag is finished (MCAP summary and
-metadata.yaml), so it opens afterwards. An existing output path is refused at start-up.
+taking. SIGINT, SIGTERM and SIGHUP stop it cleanly. The recorder handles them itself
+(rclpy's handlers would shut the ROS context down under the threads still taking and
+writing): it stops waiting, takes what is still queued in its subscriptions, writes every
+message it took (the reorder window flushed), finishes the bag (MCAP summary and
+metadata.yaml) and logs ``recorded N of N messages on K topics``; only then does it shut ROS
+down. Every ``flush_period`` it puts what it wrote on disk (MCAP: closes the chunk; sqlite3:
+commits), so a recorder killed outright (SIGKILL) loses at most that much, and
+``ros2 bag reindex`` rebuilds a readable bag from the rest. An existing output path is
+refused at start-up.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ import glob
 import heapq
 import itertools
 import queue
+import signal
 import struct
 import sys
 import threading
@@ -61,12 +68,13 @@ from astop_sim.bag.storage import BagWriter, check_new_path, COMPRESSIONS, one_l
 from astop_sim.bag.typestore import ensure_type, make_typestore, message_class, rihs01
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerGuardCondition
+from rclpy.signals import SignalHandlerOptions
 from rclpy.type_support import check_for_type_support
 import rclpy.utilities
 
@@ -94,7 +102,12 @@ PARAMS = (
           'order', read_only=True, low=0.0, high=1.0),
     Param('discovery_period', 0.5, 'Wall time between graph scans for drones and named '
           'topics, s', read_only=True, low=0.05, high=60.0),
+    Param('flush_period', 1.0, 'Wall time between putting what was written on disk (MCAP: '
+          'chunk closed; sqlite3: committed), which bounds what a SIGKILL loses, s',
+          read_only=True, low=0.05, high=3600.0),
 )
+#: Signals that finish the recording.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 #: Latched scene topics whose latest message starts every bag of a split recording.
 CARRIED_TOPICS = (MARKERS_TOPIC, DRONE_MARKERS_TOPIC)
@@ -112,6 +125,12 @@ class _Sub:
     msg_class: type
     record: bool
     known: QoSProfile | None
+    offered: list[QoSProfile] | None = None
+    """QoS profiles its publishers offer, looked up (taking thread) at its first message."""
+    taken: int = 0
+    """Messages taken (received) on it."""
+    written: int = 0
+    """Of those, messages written to a bag (writing thread)."""
 
 
 def bag_name(output: str, trial: int | str) -> str:
@@ -180,6 +199,8 @@ class RecorderNode(Node):
         self.sim_ns: int | None = None
         self.received = 0
         self.written = 0
+        self.carried = 0
+        self.unwritable: dict[str, str] = {}
         self.max_backlog = 0
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.error: BaseException | None = None
@@ -190,7 +211,7 @@ class RecorderNode(Node):
         self._seq = itertools.count()
         self._ws_size = -1
         self._wait_set = None
-        self._guard = SignalHandlerGuardCondition(self.context)
+        self._guard = GuardCondition(None, None, context=self.context)
         self.auto_drones = p['trial_topics'] and not p['drones']
         if p['trial_topics']:
             for topic, spec in trial_topics(p['drones']).items():
@@ -280,19 +301,27 @@ class RecorderNode(Node):
         self.get_logger().info(f'{bag.path}: wrote {bag.message_count} messages on '
                                f'{len(bag.connections)} topics')
 
+    def _look_up_publishers(self, sub: _Sub) -> None:
+        """Note the QoS its publishers offer; warn about a type hash unlike the recorded one."""
+        try:
+            infos = self.get_publishers_info_by_topic(sub.topic)
+        except Exception as exc:  # noqa: BLE001 - recorded with the stack's profile instead
+            self.get_logger().warning(f'{sub.topic}: cannot look up its publishers ({exc})')
+            infos = []
+        want = rihs01(self.store, sub.msgtype)
+        for info in infos:
+            live = str(info.topic_type_hash)
+            if live.startswith('RIHS01_') and live != want:
+                self.get_logger().warning(
+                    f'{sub.topic}: the publisher of node {info.node_name} has type hash '
+                    f'{live}, the recorded definition of {sub.msgtype} {want}')
+        sub.offered = offered([i.qos_profile for i in infos], sub.known)
+
     def _connection(self, sub: _Sub) -> Any:  # noqa: ANN401
+        """Return the bag's connection of a topic, adding it first (writing thread, no ROS)."""
         conn = self.bag_conns.get(sub.topic)
         if conn is None:
-            infos = self.get_publishers_info_by_topic(sub.topic)
-            want = rihs01(self.store, sub.msgtype)
-            for info in infos:
-                live = str(info.topic_type_hash)
-                if live.startswith('RIHS01_') and live != want:
-                    self.get_logger().warning(
-                        f'{sub.topic}: the publisher of node {info.node_name} has type hash '
-                        f'{live}, the recorded definition of {sub.msgtype} {want}')
-            conn = self.bag.add_topic(sub.topic, sub.msgtype,
-                                      offered([i.qos_profile for i in infos], sub.known))
+            conn = self.bag.add_topic(sub.topic, sub.msgtype, sub.offered or [])
             self.bag_conns[sub.topic] = conn
         return conn
 
@@ -316,8 +345,9 @@ class RecorderNode(Node):
         self._open_bag(path)
         for topic in CARRIED_TOPICS:
             last = self.last_latched.get(topic)
-            if last is not None:
+            if last is not None and last[0].topic not in self.unwritable:
                 self.bag.write(self._connection(last[0]), stamp, last[1])
+                self.carried += 1
 
     # ------------------------------------------------------------------ taking thread
     def _take(self, subs: Sequence[_Sub], batch: list) -> None:
@@ -333,6 +363,11 @@ class RecorderNode(Node):
                 received = info.get('received_timestamp') or time.time_ns()
                 key = (info.get('source_timestamp') or received) if self.reorder_ns else received
                 batch.append((key, received, next(seq), sub, got[0]))
+                if sub.record:
+                    if sub.offered is None:
+                        self._look_up_publishers(sub)
+                    sub.taken += 1
+                    self.received += 1
 
     def _stamped(self, ordered: list) -> list[tuple[int, _Sub, bytes]]:
         """Stamp ordered messages on the node's clock (taking thread)."""
@@ -347,7 +382,12 @@ class RecorderNode(Node):
         return out
 
     def _write(self, batch: list[tuple[int, _Sub, bytes]]) -> None:
-        """Write stamped messages, splitting at /trial announcements (writing thread)."""
+        """
+        Write stamped messages, splitting at /trial announcements (writing thread).
+
+        A topic the bag cannot take (its definition does not generate) is reported once and
+        left out, counted as not written; the other topics go on.
+        """
         for stamp, sub, data in batch:
             if self.split and sub.topic == TRIAL_TOPIC:
                 self._split(data, stamp)
@@ -355,8 +395,17 @@ class RecorderNode(Node):
                 self.last_latched[sub.topic] = (sub, data)
             if self.bag is None:
                 self._open_bag(bag_name(self.output, 'pre'))
-            self.bag.write(self._connection(sub), stamp, data)
-        self.written += len(batch)
+            if sub.topic in self.unwritable:
+                continue
+            try:
+                conn = self._connection(sub)
+            except BagError as exc:
+                self.unwritable[sub.topic] = str(exc)
+                self.get_logger().error(f'{exc}; its messages are not recorded')
+                continue
+            self.bag.write(conn, stamp, data)
+            sub.written += 1
+            self.written += 1
 
     def _stamp(self, received: int) -> int:
         if not self.sim:
@@ -395,9 +444,13 @@ class RecorderNode(Node):
             ordered = sorted(batch)
         stamped = self._stamped(ordered)
         if stamped:
-            self.received += len(stamped)
             self.queue.put(stamped)
-            self.max_backlog = max(self.max_backlog, self.received - self.written)
+        self.max_backlog = max(self.max_backlog, self.received - self.written)
+
+    def request_stop(self) -> None:
+        """Stop taking (a stop signal): what was received is written, then the bag finished."""
+        self.stop.set()
+        self._guard.trigger()
 
     def _run_taker(self) -> None:
         """Wait on every subscription, take all that is queued, hand it to the writer."""
@@ -431,11 +484,20 @@ class RecorderNode(Node):
             if not self.split:  # opened here: an sqlite3 bag is bound to its thread
                 self._open_bag(self.output)
             self.opened.set()
+            period = self.p['flush_period']
+            next_flush = time.monotonic() + period
             while True:
-                batch = self.queue.get()
+                try:
+                    batch = self.queue.get(timeout=max(0.0, next_flush - time.monotonic()))
+                except queue.Empty:
+                    batch = []
                 if batch is None:
                     break
                 self._write(batch)
+                if time.monotonic() >= next_flush:
+                    if self.bag is not None:
+                        self.bag.flush()
+                    next_flush = time.monotonic() + period
         except BaseException as exc:  # noqa: BLE001 - reported by finish()
             self.error = self.error or exc
             self.stop.set()
@@ -466,19 +528,33 @@ class RecorderNode(Node):
         if self.taker.is_alive():
             self.get_logger().warning('the taking thread is still running')
         self._finished_once = True
-        for sub in self.subs:
+        subs, self.subs = self.subs, []
+        for sub in subs:
             sub.handle.destroy_when_not_in_use()
-        self.subs = []
-        total = sum(n for _, n in self.bags)
-        if self.bags:
-            self.get_logger().info(f'received {self.received} messages, wrote {total} to '
-                                   f'{len(self.bags)} bag(s); largest writer backlog '
-                                   f'{self.max_backlog} messages')
+        self._report(subs)
         if self.error is not None:
             error, self.error = self.error, None
             if isinstance(error, AstopError):
                 raise error
             raise BagError(f'{self.output}: recording failed ({one_line(error)})') from error
+
+    def _report(self, subs: Sequence[_Sub]) -> None:
+        """Log what was received and written: ``recorded N of M messages on K topics``."""
+        topics = len({s.topic for s in subs if s.written})
+        line = (f'recorded {self.written} of {self.received} messages on {topics} topics to '
+                f'{len(self.bags)} bag(s)')
+        if self.carried:
+            line += (f', and {self.carried} copies of the latched scene at the start of the '
+                     'trial bags')
+        line += f'; largest writer backlog {self.max_backlog} messages'
+        if self.written == self.received:
+            self.get_logger().info(line)
+            return
+        short = [f'{s.topic} {s.taken - s.written} of {s.taken}' for s in subs
+                 if s.taken != s.written]
+        self.get_logger().error(line + '; not written: ' + ', '.join(short[:10])
+                                + (f' and {len(short) - 10} more topics' if len(short) > 10
+                                   else ''))
 
     def destroy_node(self) -> None:
         """Finish the recording, then destroy the node."""
@@ -488,6 +564,39 @@ class RecorderNode(Node):
             self.get_logger().error(str(exc))
         self._guard.destroy()
         super().destroy_node()
+
+
+class _StopSignals:
+    """
+    SIGINT, SIGTERM and SIGHUP finish the recording (rclpy's own handlers are not installed).
+
+    A signal before the node exists is kept and acted on when it is attached; a repeated
+    signal is only logged (SIGKILL abandons the recording; ``ros2 bag reindex`` recovers it).
+    """
+
+    def __init__(self) -> None:
+        self.node: RecorderNode | None = None
+        self.signum: int | None = None
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        name = signal.Signals(signum).name
+        logger = rclpy.logging.get_logger('recorder')
+        if self.signum is not None:
+            logger.warning(f'{name}: already finishing the bag (SIGKILL abandons it)')
+            return
+        self.signum = signum
+        if self.node is not None:
+            logger.info(f'{name}: writing what was received and finishing the bag')
+            self.node.request_stop()
+
+    def attach(self, node: RecorderNode) -> RecorderNode:
+        """Let signals stop ``node``; stop it at once if one came already."""
+        self.node = node
+        if self.signum is not None:
+            node.request_stop()
+        return node
 
 
 def _spin(node: RecorderNode) -> None:
@@ -537,12 +646,14 @@ def parse_args(argv: Sequence[str]) -> tuple[list[str], list[Parameter]]:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: record until SIGINT or SIGTERM."""
+    """Entry point: record until SIGINT, SIGTERM or SIGHUP."""
     argv = list(sys.argv if args is None else args)
     own = rclpy.utilities.remove_ros_args(args=argv)[1:]
     topics, overrides = parse_args(own)
     sys.setswitchinterval(0.001)  # the taking thread gets the GIL back within 1 ms
-    return node_main('recorder', lambda: RecorderNode(topics, overrides), _spin, argv)
+    stop = _StopSignals()
+    return node_main('recorder', lambda: stop.attach(RecorderNode(topics, overrides)), _spin,
+                     argv, signal_handler_options=SignalHandlerOptions.NO)
 
 
 if __name__ == '__main__':
