@@ -7,6 +7,9 @@ window holds messages back, as in a cross-play session).
 
 * SIGINT mid-stream: the recorder's last line says it wrote every message it received, and
   the bag holds exactly that many, on every topic published.
+* SIGINT right after the first messages of a new topic were delivered (still in the reorder
+  window): they are all in the bag. Before the fix the recorder wrote none of them, nor
+  anything after them, and the topic was missing.
 * SIGKILL mid-stream, then ``ros2 bag reindex``: the bag opens in the project's reader and
   (MCAP) in the MCAP project's reader, with the count the command reported, on every topic.
 """
@@ -25,6 +28,7 @@ pytestmark = pytest.mark.integration
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 ROS2 = str(ROOT / 'tools' / 'ros2')
+LAST_WORD = str(ROOT / 'tests' / 'tools' / 'last_word_node.py')
 DRONES = ['cf0', 'cf1', 'cf2', 'cf3']
 PUBLISHED = {'/clock', '/poses'} | {f'/{d}/{t}' for d in DRONES for t in ('pose', 'cmd_position')}
 
@@ -61,6 +65,19 @@ def test_sigint_under_load_writes_every_message_received(session, tmp_path):
     assert {t.name for t in info.topics} >= PUBLISHED
     assert f'recorded {written} of {received} messages on {len(info.topics)} topics' in (
         session.group.log('recorder'))
+
+
+def test_a_topic_first_heard_just_before_sigint_is_in_the_bag_whole(session, tmp_path):
+    bag, group = tmp_path / 'bag', session.group
+    recorder = group.start('recorder', [executable('astop_sim', 'recorder'), '/late', '--only']
+                           + ros_args({'use_sim_time': True, 'output': str(bag)}))
+    wait_for(lambda: 'recording ' in group.log('recorder'), 60, 'the recorder to subscribe')
+    # publishes 200 messages on /late, waits for the recorder's acknowledgements, then SIGINT
+    group.start('last_word', [sys.executable, LAST_WORD, str(recorder.pid), '/late', '200'])
+    assert group.wait('last_word', 60) == 0, group.log('last_word')
+    assert group.wait('recorder', 30) == 0, group.log('recorder')
+    assert session.recorded('recorder') == (200, 200)
+    assert {t.name: t.count for t in bag_info(bag).topics} == {'/late': 200}
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])

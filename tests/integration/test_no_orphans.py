@@ -1,13 +1,15 @@
 """
-The cross-play runner killed each way leaves no process behind, and a finished bag.
+Faults of a cross-play session: the runner killed each way, and kill -9 of each process.
 
 The runner (``ros2 run astop_sim crossplay``, recording) is signalled mid-trial with SIGINT,
-SIGTERM, SIGHUP or SIGKILL. Every process of the session carries the test's process-group
-marker in its environment (the runner passes its environment on), so a scan of
-/proc/*/environ finds any survivor, whichever process group or session it is in.
+SIGTERM, SIGHUP or SIGKILL, or one of its processes gets SIGKILL. Every process of the
+session carries the test's process-group marker in its environment (the runner passes its
+environment on), so a scan of /proc/*/environ finds any survivor, whichever process group or
+session it is in.
 """
 
 import os
+import pathlib
 import signal
 import time
 
@@ -19,11 +21,20 @@ import pytest
 pytestmark = pytest.mark.integration
 
 SIGNALS = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize('sig', SIGNALS, ids=[s.name for s in SIGNALS])
-def test_the_runner_killed_each_way_leaves_no_survivor(session, tmp_path, sig):
-    group, out = session.group, tmp_path / 'out'
+def _cmdline(pid):
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode(errors='replace')[:300]
+    except OSError:
+        return ''
+
+
+def _start_runner(session, out):
+    """Start a recording fig3 session; return the runner once its first trial is announced."""
+    group = session.group
     runner = group.start('crossplay', [
         executable('astop_sim', 'crossplay'), '--graph', 'fig3', '--trials', '1', '--rtf', '2',
         '--domain-id', str(session.domain_id), '--out', str(out), '--record', 'session'])
@@ -35,15 +46,30 @@ def test_the_runner_killed_each_way_leaves_no_survivor(session, tmp_path, sig):
         raise AssertionError(f'{exc}\n{group.log("crossplay")[-3000:]}') from None
     started = set(marked(group.marker)) - {runner.pid}
     assert len(started) >= 6, started  # world, cf0, cf1, recorder, referee, watchdog
+    return runner
+
+
+def _assert_no_survivor(group, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while marked(group.marker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = {pid: _cmdline(pid) for pid in marked(group.marker)}
+    assert not left, f'survivors: {left}'
+
+
+def _pid_of(group, part):
+    [pid] = [p for p in marked(group.marker) if part in _cmdline(p)]
+    return pid
+
+
+@pytest.mark.parametrize('sig', SIGNALS, ids=[s.name for s in SIGNALS])
+def test_the_runner_killed_each_way_leaves_no_survivor(session, tmp_path, sig):
+    group, out = session.group, tmp_path / 'out'
+    runner = _start_runner(session, out)
     os.kill(runner.pid, sig)
     code = group.wait('crossplay', 60)
     assert code == (-sig if sig == signal.SIGKILL else 128 + sig), group.log('crossplay')
-    deadline = time.monotonic() + 30.0
-    while marked(group.marker) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    left = {pid: open(f'/proc/{pid}/cmdline', 'rb').read().replace(b'\0', b' ')[:200]
-            for pid in marked(group.marker)}
-    assert not left, f'survivors: {left}'
+    _assert_no_survivor(group)
     if sig != signal.SIGKILL:
         assert (f'crossplay: interrupted by {sig.name}; every started process was stopped'
                 in group.log('crossplay'))
@@ -53,3 +79,44 @@ def test_the_runner_killed_each_way_leaves_no_survivor(session, tmp_path, sig):
     assert (bag / 'metadata.yaml').is_file(), (out / 'fig3' / 'logs' / 'recorder.log'
                                                ).read_text()[-2000:]
     assert {t.name for t in bag_info(bag).topics} >= {'/clock', '/poses', '/trial'}
+
+
+@pytest.mark.parametrize('name,part', [('world', 'astop_sim/world'), ('cf1', '__node:=cf1'),
+                                       ('referee', 'astop_sim/referee')])
+def test_kill_9_of_a_process_ends_the_session_naming_it(session, tmp_path, name, part):
+    group, out = session.group, tmp_path / 'out'
+    _start_runner(session, out)
+    os.kill(_pid_of(group, part), signal.SIGKILL)
+    assert group.wait('crossplay', 60) == 2, group.log('crossplay')
+    assert f'{name} exited with code -9' in group.log('crossplay')
+    _assert_no_survivor(group)
+    assert (out / 'fig3' / 'bags' / 'session' / 'metadata.yaml').is_file()  # bag finished
+
+
+def test_kill_9_of_the_recorder_names_the_command_that_recovers_the_bag(session, tmp_path):
+    group, out = session.group, tmp_path / 'out'
+    _start_runner(session, out)
+    time.sleep(2.0)  # a few flushes into the bag
+    os.kill(_pid_of(group, 'astop_sim/recorder'), signal.SIGKILL)
+    assert group.wait('crossplay', 60) == 2, group.log('crossplay')
+    bag = out / 'fig3' / 'bags' / 'session'
+    hint = (f'crossplay: the bag {bag} was not finished (its recorder was killed); recover it '
+            f'with: ros2 bag reindex {bag}')
+    assert hint in group.log('crossplay').splitlines()
+    assert 'recorder exited with code -9' in group.log('crossplay')
+    _assert_no_survivor(group)
+    group.start('reindex', [str(ROOT / 'tools' / 'ros2'), 'bag', 'reindex', str(bag)])
+    assert group.wait('reindex', 60) == 0, group.log('reindex')
+    info = bag_info(bag)
+    assert info.message_count > 0 and {t.name for t in info.topics} >= {'/clock', '/poses'}
+    assert f'{info.message_count} messages' in group.log('reindex').splitlines()[-1]
+
+
+def test_with_the_watchdog_killed_the_death_signal_still_stops_everything(session, tmp_path):
+    group, out = session.group, tmp_path / 'out'
+    runner = _start_runner(session, out)
+    os.kill(_pid_of(group, 'watchdog.py'), signal.SIGKILL)
+    os.kill(runner.pid, signal.SIGKILL)
+    assert group.wait('crossplay', 30) == -signal.SIGKILL
+    _assert_no_survivor(group)
+    assert (out / 'fig3' / 'bags' / 'session' / 'metadata.yaml').is_file()
