@@ -23,7 +23,9 @@ def test_ros2_bag_record_info_and_play(session, tmp_path):
     bag = tmp_path / 'talk'
     group.start('record', [ROS2, 'bag', 'record', '/shimbag/chatter', '/shimbag/latched',
                            '-o', str(bag), '-s', 'sqlite3'])
-    wait_for(lambda: 'recording ' in group.log('record'), 30, 'ros2 bag record to subscribe')
+    for topic in ('/shimbag/chatter', '/shimbag/latched'):  # discovery takes up to seconds
+        wait_for(lambda: f"Subscribed to topic '{topic}'" in group.log('record'), 30,
+                 f'ros2 bag record to subscribe to {topic}')
     time.sleep(2.0)
     group.signal('record', signal.SIGTERM)
     assert group.wait('record', 20) == 0, group.log('record')

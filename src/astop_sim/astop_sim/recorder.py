@@ -283,6 +283,8 @@ class RecorderNode(Node):
             infos = self.get_publishers_info_by_topic(topic)
             self._subscribe(topic, msgtype, spec.qos if spec else None,
                             [i.qos_profile for i in infos])
+            if topic in self.by_topic:
+                self.get_logger().info(f"Subscribed to topic '{topic}'")  # as rosbag2's
 
     # ------------------------------------------------------------------ bags
     def _open_bag(self, path: str) -> None:
@@ -582,7 +584,8 @@ class _StopSignals:
 
     def _handle(self, signum: int, frame: object) -> None:
         name = signal.Signals(signum).name
-        logger = rclpy.logging.get_logger('recorder')
+        logger = (self.node.get_logger() if self.node is not None
+                  else rclpy.logging.get_logger('recorder'))
         if self.signum is not None:
             logger.warning(f'{name}: already finishing the bag (SIGKILL abandons it)')
             return
