@@ -190,14 +190,15 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
     """
     Run every trial of one graph; return the referee's result rows.
 
-    Everything goes to a new folder ``<config.out>/<graph_name>``.
+    Everything goes to a new folder ``<config.out>/<graph_name>`` (``config.out`` '': in a new
+    :func:`make_output_dir`).
 
     :raises ConfigError: when that folder exists (nothing is ever overwritten).
     """
     graph = load_graph(graph_name)
     n = graph.n_agents
     drones = [f'cf{i}' for i in range(n)]
-    out = pathlib.Path(config.out) / graph_name
+    out = (pathlib.Path(config.out) if config.out else make_output_dir('')) / graph_name
     try:
         out.mkdir(parents=True)
     except FileExistsError:
