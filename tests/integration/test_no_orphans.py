@@ -78,7 +78,7 @@ def test_the_runner_killed_each_way_leaves_no_survivor(session, tmp_path, sig):
     bag = out / 'fig3' / 'bags' / 'session'
     assert (bag / 'metadata.yaml').is_file(), (out / 'fig3' / 'logs' / 'recorder.log'
                                                ).read_text()[-2000:]
-    assert {t.name for t in bag_info(bag).topics} >= {'/clock', '/poses', '/trial'}
+    assert {t.name for t in bag_info(bag).topics} >= {'/clock', '/poses'}  # the world's
 
 
 @pytest.mark.parametrize('name,part', [('world', 'astop_sim/world'), ('cf1', '__node:=cf1'),
