@@ -314,6 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--sample-graphs', type=int, default=12,
                    help='graphs per cell timed for the estimate (default: 12)')
     p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
+    p.add_argument('--paths', action='store_true',
+                   help='only time the shortest paths of chain graphs (1000 to 4000 locations)')
     p.set_defaults(func=cmd_bench)
     return parser
 
