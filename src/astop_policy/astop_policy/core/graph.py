@@ -130,8 +130,22 @@ class Graph:
     @functools.cached_property
     def paths(self) -> tuple[tuple[Path, ...], ...]:
         """``paths[k][j]``: the path of seat k to location ``locations[j]`` under the rule."""
-        return tuple(tuple(_admissible_paths(self, start)[v] for v in self.locations)
+        return tuple(tuple(self.paths_from(start)[v] for v in self.locations)
                      for start in self.agents)
+
+    @functools.cached_property
+    def _paths_by_start(self) -> dict[int, dict[int, Path]]:
+        return {}
+
+    def paths_from(self, start: int) -> dict[int, Path]:
+        """
+        Return the path rule's path from ``start`` to every location it reaches, by id.
+
+        One Dijkstra run per start node, kept for later calls.
+        """
+        if start not in self._paths_by_start:
+            self._paths_by_start[start] = _admissible_paths(self, start)
+        return self._paths_by_start[start]
 
     @functools.cached_property
     def costs(self) -> np.ndarray:
@@ -371,7 +385,7 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
         if not any(start in (e.a, e.b) and not nodes[e.b if e.a == start else e.a].start
                    for e in edges):
             raise _fail(source, f'start node {start} (seat {k}) has no edge to a location')
-        reachable = _admissible_paths(graph, start)
+        reachable = graph.paths_from(start)
         missing = [v for v in locations if v not in reachable]
         if missing:
             raise _fail(source, f'location(s) {missing} are unreachable from start node {start} '
