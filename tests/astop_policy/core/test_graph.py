@@ -57,7 +57,7 @@ def test_round_trip_through_to_dict(tiny_graph):
 
 
 def test_load_missing_file_names_it(tmp_path):
-    with pytest.raises(GraphError, match='nope.yaml: cannot read graph file'):
+    with pytest.raises(GraphError, match='nope.yaml: no such graph file'):
         load_graph(tmp_path / 'nope.yaml')
 
 
@@ -112,7 +112,8 @@ def test_unknown_node_field(tiny_graph):
 
 def test_negative_node_id(tiny_graph):
     tiny_graph['nodes'][2]['id'] = -1
-    with pytest.raises(GraphError, match=r'nodes\[2\]\.id must be a non-negative integer'):
+    with pytest.raises(GraphError,
+                       match=r'nodes\[2\]\.id must be an integer node id in 0\.\.2147483647'):
         graph_from_dict(tiny_graph)
 
 

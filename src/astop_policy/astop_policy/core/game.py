@@ -21,7 +21,6 @@ from typing import Any, Mapping, Sequence
 from astop_policy.core.errors import GameError
 from astop_policy.core.graph import Graph
 import numpy as np
-import yaml
 
 #: Two rewards closer than this (relative to the game's largest absolute reward) are equal:
 #: they tie for argmax and share an ASTOP equivalence class.
@@ -262,13 +261,9 @@ def load_game(path: str | os.PathLike[str]) -> Game:
     :raises GraphError: for an invalid graph file.
     :raises GameError: for an invalid game file or a graph whose rewards cannot be normalised.
     """
-    from astop_policy.core.graph import graph_from_dict, load_graph, resolve_graph_path
+    from astop_policy.core.graph import graph_from_dict, load_graph_data
 
-    resolved = resolve_graph_path(path)
-    try:
-        data = yaml.safe_load(resolved.read_text())
-    except (OSError, yaml.YAMLError):
-        return LocationGame(load_graph(resolved))
+    data, source = load_graph_data(path)
     if isinstance(data, Mapping) and data.get('kind') == 'normal-form':
-        return game_from_dict(data, str(resolved))
-    return LocationGame(graph_from_dict(data, str(resolved)))
+        return game_from_dict(data, source)
+    return LocationGame(graph_from_dict(data, source))

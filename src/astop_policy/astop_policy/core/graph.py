@@ -27,11 +27,22 @@ import json
 import math
 import os
 import pathlib
+import re
 from typing import Any, Mapping
 
+from astop_policy.core.datafile import brief, clip, load_yaml
 from astop_policy.core.errors import GraphError
 import numpy as np
-import yaml
+
+#: Largest node id: ids travel in int32 message fields (Decision.location, path).
+MAX_NODE_ID = 2**31 - 1
+#: Most nodes (starts and locations) in a graph.
+MAX_NODES = 5000
+#: Most edges in a graph.
+MAX_EDGES = 25000
+#: Most joint actions (locations ** agents) of a graph's game: every learner keeps several
+#: arrays of this length (about 100 bytes per joint action in all, 1.6 GiB at the limit).
+MAX_JOINT_ACTIONS = 2**24
 
 _NODE_FIELDS = {'id', 'x', 'y', 'start', 'value', 'label'}
 _EDGE_FIELDS = {'from', 'to', 'cost'}
@@ -231,28 +242,51 @@ def _fail(source: str, what: str) -> GraphError:
 
 def _number(source: str, where: str, value: Any, *, minimum: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _fail(source, f'{where} must be a number, got {value!r}')
-    number = float(value)
+        raise _fail(source, f'{where} must be a number, got {brief(value)}')
+    number = float(value) if abs(value) <= 1e308 else math.inf
     if not math.isfinite(number):
-        raise _fail(source, f'{where} must be finite, got {value!r}')
+        raise _fail(source, f'{where} must be finite, got {brief(value)}')
     if minimum is not None and number < minimum:
-        raise _fail(source, f'{where} must be >= {minimum:g}, got {value!r}')
+        raise _fail(source, f'{where} must be >= {minimum:g}, got {brief(value)}')
     return number
 
 
 def _node_id(source: str, where: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise _fail(source, f'{where} must be a non-negative integer node id, got {value!r}')
+    if (isinstance(value, bool) or not isinstance(value, int) or value < 0
+            or value > MAX_NODE_ID):
+        raise _fail(source, f'{where} must be an integer node id in 0..{MAX_NODE_ID} (ids are '
+                            f'int32 in messages), got {brief(value)}')
     return value
 
 
 def _check_item(source: str, where: str, item: Any, fields: set[str], kind: str) -> None:
     """Refuse a list item that is not a mapping or has fields other than ``fields``."""
     if not isinstance(item, Mapping):
-        raise _fail(source, f'{where} must be {kind}, got {item!r}')
+        raise _fail(source, f'{where} must be {kind}, got {brief(item)}')
     bad = sorted(set(map(str, item)) - fields)
     if bad:
-        raise _fail(source, f'{where}: unknown field(s) {bad}; expected {sorted(fields)}')
+        raise _fail(source, f'{where}: unknown field(s) {brief(bad)}; expected {sorted(fields)}')
+
+
+def check_game_size(n_agents: int, n_locations: int, source: str = '<graph>') -> None:
+    """
+    Refuse a graph too big to train, before anything of its size is allocated.
+
+    :param n_agents: seats (robots).
+    :param n_locations: locations.
+    :param source: the graph, for the message.
+    :raises GraphError: naming the size and the limit, when the graph has more than
+        :data:`MAX_NODES` nodes or its game more than :data:`MAX_JOINT_ACTIONS` joint actions.
+    """
+    if n_agents + n_locations > MAX_NODES:
+        raise _fail(source, f'{n_agents + n_locations} nodes, more than the limit of '
+                            f'{MAX_NODES}')
+    if n_locations ** n_agents > MAX_JOINT_ACTIONS:
+        digits = n_agents * math.log10(n_locations)
+        joint = n_locations ** n_agents if digits < 18 else f'about 1e{digits:.0f}'
+        raise _fail(source, f'{n_agents} agents on {n_locations} locations make '
+                            f'{n_locations}^{n_agents} = {joint} joint actions, more than the '
+                            f'limit of {MAX_JOINT_ACTIONS} (2^24) a game can be trained with')
 
 
 def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
@@ -275,6 +309,10 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
     raw_nodes, raw_edges, raw_agents = data['nodes'], data['edges'], data['agents']
     if not isinstance(raw_nodes, list) or not raw_nodes:
         raise _fail(source, "'nodes' must be a non-empty list (the graph is empty)")
+    if len(raw_nodes) > MAX_NODES:
+        raise _fail(source, f'{len(raw_nodes)} nodes, more than the limit of {MAX_NODES}')
+    if isinstance(raw_edges, list) and len(raw_edges) > MAX_EDGES:
+        raise _fail(source, f'{len(raw_edges)} edges, more than the limit of {MAX_EDGES}')
 
     nodes: dict[int, Node] = {}
     for i, item in enumerate(raw_nodes):
@@ -291,7 +329,7 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
                 raise _fail(source, f"{where}: missing '{axis}' (position, metres)")
         start = item.get('start', False)
         if not isinstance(start, bool):
-            raise _fail(source, f"{where}: 'start' must be true or false, got {start!r}")
+            raise _fail(source, f"{where}: 'start' must be true or false, got {brief(start)}")
         if start and 'value' in item:
             raise _fail(source, f'{where}: a start node has no value')
         if not start and 'value' not in item:
@@ -351,6 +389,7 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
     if len(locations) < len(agents):
         raise _fail(source, f'{len(agents)} agents but only {len(locations)} locations: '
                             'every joint action would put two robots on one location')
+    check_game_size(len(agents), len(locations), source)
 
     symmetries: list[dict[int, int]] = []
     raw_syms = data.get('symmetries') or []
@@ -363,15 +402,16 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
         perm: dict[int, int] = {}
         for src, dst in item.items():
             for end in (src, dst):
-                _node_id(source, f'{where} entry {src!r}: {dst!r}', end)
+                _node_id(source, f'{where} entry {brief(src)}: {brief(dst)}', end)
                 if end not in nodes:
                     raise _fail(source, f'{where} refers to unknown node id {end}')
                 if nodes[end].start:
                     raise _fail(source, f'{where} maps start node {end}; only locations permute')
             perm[src] = dst
         if sorted(perm) != sorted(perm.values()):
-            raise _fail(source, f'{where} {dict(item)} is not a permutation: its images '
-                                f'{sorted(perm.values())} differ from its domain {sorted(perm)}')
+            raise _fail(source, f'{where} {brief(dict(item))} is not a permutation: its images '
+                                f'{brief(sorted(perm.values()))} differ from its domain '
+                                f'{brief(sorted(perm))}')
         symmetries.append({k: v for k, v in perm.items() if k != v})
 
     name = data.get('name', pathlib.Path(source).stem if source != '<dict>' else 'graph')
@@ -388,8 +428,8 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
         reachable = graph.paths_from(start)
         missing = [v for v in locations if v not in reachable]
         if missing:
-            raise _fail(source, f'location(s) {missing} are unreachable from start node {start} '
-                                f'(seat {k}) through locations only')
+            raise _fail(source, f'location(s) {brief(missing)} are unreachable from start node '
+                                f'{start} (seat {k}) through locations only')
     return graph
 
 
@@ -402,19 +442,49 @@ def graphs_dir() -> pathlib.Path:
     return pathlib.Path(__file__).resolve().parents[2] / 'graphs'
 
 
+#: A shipped graph's name: no directory and no suffix.
+_BARE_NAME = re.compile(r'[A-Za-z0-9_-]{1,64}')
+
+
+def shipped_graphs() -> list[str]:
+    """Return the names of the shipped graphs."""
+    return sorted(p.stem for p in graphs_dir().glob('*.yaml'))
+
+
 def resolve_graph_path(name_or_path: str | os.PathLike[str]) -> pathlib.Path:
     """
     Resolve a graph path or name.
 
-    Return the path as given if it exists, else a shipped graph by name ('fig3' or
-    'fig3.yaml').
+    A bare name (letters, digits, '_' and '-' only, such as 'fig3') names a shipped graph;
+    anything else is a path, which must exist (use './name' for a file in the working
+    directory named like a shipped graph).
+
+    :raises GraphError: for a bare name that is not a shipped graph, or a missing path.
     """
-    path = pathlib.Path(name_or_path)
-    if path.exists():
-        return path
-    stem = path.name if path.suffix in ('.yaml', '.yml') else path.name + '.yaml'
-    shipped = graphs_dir() / stem
-    return shipped if shipped.exists() else path
+    text = os.fspath(name_or_path)
+    if _BARE_NAME.fullmatch(text):
+        shipped = graphs_dir() / f'{text}.yaml'
+        if not shipped.is_file():
+            raise GraphError(f"graph '{text}': no shipped graph of that name (shipped: "
+                             f"{', '.join(shipped_graphs())}); give a file path for another "
+                             'graph')
+        return shipped
+    path = pathlib.Path(text)
+    if not path.exists():
+        raise GraphError(f'{clip(text)}: no such graph file (a shipped graph is named without '
+                         "directory or suffix, e.g. 'fig3')")
+    return path
+
+
+def load_graph_data(name_or_path: str | os.PathLike[str]) -> tuple[Any, str]:
+    """
+    Read a graph or game file (a path, or a shipped graph's name) as plain data.
+
+    :returns: the data and its source (the file path), for :func:`graph_from_dict`.
+    :raises GraphError: if the file is missing, unreadable, too big, or not safe YAML.
+    """
+    resolved = resolve_graph_path(name_or_path)
+    return load_yaml(resolved, 'graph file', GraphError), str(resolved)
 
 
 def load_graph(path: str | os.PathLike[str]) -> Graph:
@@ -423,14 +493,4 @@ def load_graph(path: str | os.PathLike[str]) -> Graph:
 
     :raises GraphError: if the file is missing, is not YAML, or fails validation.
     """
-    resolved = resolve_graph_path(path)
-    source = str(resolved)
-    try:
-        text = resolved.read_text()
-    except OSError as exc:
-        raise GraphError(f'{source}: cannot read graph file ({exc.strerror or exc})') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise GraphError(f'{source}: not valid YAML ({exc})') from None
-    return graph_from_dict(data, source)
+    return graph_from_dict(*load_graph_data(path))
