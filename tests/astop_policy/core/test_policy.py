@@ -64,7 +64,7 @@ def test_missing_file(tmp_path):
 def test_corrupt_json(tmp_path):
     path = tmp_path / 'c.json'
     path.write_text('{"schema": "astop-policy", ')
-    with pytest.raises(PolicyFileError, match='c.json: not valid JSON .* corrupt or truncated'):
+    with pytest.raises(PolicyFileError, match=r'c.json: not valid JSON \(line 1, column 28: '):
         load_policy(path)
 
 
@@ -78,7 +78,7 @@ def test_truncated_file(policy_file):
 def test_binary_garbage(tmp_path):
     path = tmp_path / 'g.json'
     path.write_bytes(b'\x80\x81\xff\x00')
-    with pytest.raises(PolicyFileError, match='not a text file'):
+    with pytest.raises(PolicyFileError, match='g.json: policy file is not UTF-8 text'):
         load_policy(path)
 
 

@@ -34,15 +34,18 @@ import os
 import pathlib
 from typing import Any
 
+from astop_policy.core.datafile import brief, load_json
 from astop_policy.core.errors import PolicyFileError
 from astop_policy.core.game import Game, LocationGame
-from astop_policy.core.graph import Graph
+from astop_policy.core.graph import Graph, MAX_NODE_ID
 from astop_policy.core.learners import ALGORITHMS, TrainResult
 import numpy as np
 
 SCHEMA = 'astop-policy'
 SCHEMA_VERSION = 1
 TOP_VALUES = 8
+#: Longest policy id or game name, characters.
+MAX_NAME_CHARS = 200
 
 
 def game_fingerprint(game: Game) -> str:
@@ -212,6 +215,24 @@ def _int_list(values: Any, source: str, field: str) -> tuple[int, ...]:
     return tuple(values)
 
 
+def _node_ids(values: tuple[int, ...], source: str, field: str) -> tuple[int, ...]:
+    """Refuse node ids that do not fit the int32 fields of Decision (location, path)."""
+    for v in values:
+        if not 0 <= v <= MAX_NODE_ID:
+            raise PolicyFileError(f"{source}: field '{field}' holds {v}, not a node id in "
+                                  f'0..{MAX_NODE_ID} (ids are int32 in messages)')
+    return values
+
+
+def _name(value: str, source: str, field: str) -> str:
+    if not value:
+        raise PolicyFileError(f"{source}: field '{field}' is empty")
+    if len(value) > MAX_NAME_CHARS:
+        raise PolicyFileError(f"{source}: field '{field}' has {len(value)} characters, more "
+                              f'than the limit of {MAX_NAME_CHARS}')
+    return value
+
+
 def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
     """
     Validate a parsed policy document.
@@ -222,26 +243,25 @@ def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
         raise PolicyFileError(f'{source}: a policy file must hold a JSON object')
     schema = doc.get('schema')
     if schema != SCHEMA:
-        raise PolicyFileError(f'{source}: not an ASTOP policy file (schema {schema!r}, '
+        raise PolicyFileError(f'{source}: not an ASTOP policy file (schema {brief(schema)}, '
                               f"expected '{SCHEMA}')")
     version = doc.get('schema_version')
     if version != SCHEMA_VERSION:
-        raise PolicyFileError(f'{source}: policy schema version {version!r} is not supported '
-                              f'(this build reads version {SCHEMA_VERSION})')
-    policy_id = _get(doc, 'policy_id', str, source)
-    if not policy_id:
-        raise PolicyFileError(f"{source}: field 'policy_id' is empty")
+        raise PolicyFileError(f'{source}: policy schema version {brief(version)} is not '
+                              f'supported (this build reads version {SCHEMA_VERSION})')
+    policy_id = _name(_get(doc, 'policy_id', str, source), source, 'policy_id')
     algorithm = _get(doc, 'algorithm', str, source)
     if algorithm not in ALGORITHMS:
-        raise PolicyFileError(f"{source}: field 'algorithm' is {algorithm!r}, expected one of "
-                              f'{ALGORITHMS}')
+        raise PolicyFileError(f"{source}: field 'algorithm' is {brief(algorithm)}, expected one "
+                              f'of {ALGORITHMS}')
     seed = _get(doc, 'seed', int, source)
     _get(doc, 'hyperparameters', dict, source)
     game = _get(doc, 'game', dict, source)
     kind = _get(game, 'kind', str, source, 'game.')
     if kind not in ('location-graph', 'normal-form'):
-        raise PolicyFileError(f"{source}: field 'game.kind' is {kind!r}")
-    name = _get(game, 'name', str, source, 'game.')
+        raise PolicyFileError(f"{source}: field 'game.kind' is {brief(kind)}, expected "
+                              "'location-graph' or 'normal-form'")
+    name = _name(_get(game, 'name', str, source, 'game.'), source, 'game.name')
     fingerprint = _get(game, 'fingerprint', str, source, 'game.')
     if len(fingerprint) != 64 or any(c not in '0123456789abcdef' for c in fingerprint):
         raise PolicyFileError(f"{source}: field 'game.fingerprint' is not a sha256 hex digest")
@@ -268,12 +288,15 @@ def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
             seat = _get(item, 'seat', int, source, where)
             if seat != k:
                 raise PolicyFileError(f"{source}: field '{where}seat' is {seat}, expected {k}")
-            start = _get(item, 'start', int, source, where)
-            location = _get(item, 'location', int, source, where)
-            path = _int_list(_get(item, 'path', list, source, where), source, where + 'path')
+            start, location = _node_ids((_get(item, 'start', int, source, where),
+                                         _get(item, 'location', int, source, where)),
+                                        source, f'{where}start/location')
+            path = _node_ids(_int_list(_get(item, 'path', list, source, where), source,
+                                       where + 'path'), source, where + 'path')
             if len(path) < 2 or path[0] != start or path[-1] != location:
                 raise PolicyFileError(f"{source}: field '{where}path' must run from the start "
-                                      f'{start} to the location {location}, got {list(path)}')
+                                      f'{start} to the location {location}, got '
+                                      f'{brief(list(path))}')
             seats.append(SeatChoice(seat, start, location, path))
     reward = _get(doc, 'training_reward', dict, source)
     for key in ('raw', 'normalised'):
@@ -294,19 +317,7 @@ def load_policy(path: str | os.PathLike[str], game: Game | None = None) -> Polic
     :raises PolicyFileError: for a missing, unreadable, corrupt, foreign or mismatched file.
     """
     source = str(path)
-    try:
-        text = pathlib.Path(path).read_text()
-    except OSError as exc:
-        raise PolicyFileError(f'{source}: cannot read policy file ({exc.strerror})') from None
-    except UnicodeDecodeError:
-        raise PolicyFileError(f'{source}: not a text file (corrupt policy file?)') from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise PolicyFileError(f'{source}: not valid JSON (line {exc.lineno}, column '
-                              f'{exc.colno}: {exc.msg}); the file is corrupt or truncated') \
-            from None
-    policy = policy_from_document(doc, source)
+    policy = policy_from_document(load_json(path, 'policy file', PolicyFileError), source)
     if game is not None:
         policy.check_game(game, source)
         if isinstance(game, LocationGame):
@@ -318,6 +329,6 @@ def load_policy(path: str | os.PathLike[str], game: Game | None = None) -> Polic
                         or choice.path != expected.nodes):
                     raise PolicyFileError(
                         f'{source}: seat {choice.seat} says location {choice.location} by '
-                        f'path {list(choice.path)}, but the graph gives location '
-                        f'{graph.locations[a]} by path {list(expected.nodes)}')
+                        f'path {brief(list(choice.path))}, but the graph gives location '
+                        f'{graph.locations[a]} by path {brief(list(expected.nodes))}')
     return policy
