@@ -4,20 +4,27 @@ Shared ROS 2 plumbing of the stack's nodes: topic names, QoS profiles, typed par
 Every node declares each parameter with a typed default and a descriptor (description,
 range, read-only where it only matters at start-up) and validates values both at start-up
 and when they are set later; invalid values are rejected with a reason.
+
+Bad start-up input is one line and exit code 2 (:func:`node_main`): a parameter override of
+the wrong type, out of range or failing its check (found before rclpy's own descriptor check
+would raise), an override of a parameter the node does not have, a parameters file that is
+not safe YAML (see :mod:`astop_policy.core.datafile`), and ROS arguments rcl cannot parse.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 from typing import Any, Callable, Sequence
 
-from astop_policy.core.errors import AstopError, ConfigError
+from astop_policy.core.datafile import brief, load_yaml
+from astop_policy.core.errors import AstopError, bounded, ConfigError
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -93,8 +100,15 @@ class Param:
     item: type = str
     """Element type of a list parameter (str, float or int)."""
 
+    @property
+    def type(self) -> Parameter.Type:  # noqa: A003
+        """Return the ROS parameter type, from the default (and ``item`` for an empty list)."""
+        if isinstance(self.default, list) and not self.default:
+            return _ARRAY_TYPES[self.item]
+        return Parameter.Type.from_parameter_value(self.default)
+
     def problem(self, value: Any) -> str | None:
-        """Why ``value`` is not acceptable, or None."""
+        """Why ``value`` (of this parameter's type) is not acceptable, or None."""
         if isinstance(value, float) and not math.isfinite(value):
             return f'{self.name} must be finite, got {value}'
         if self.low is not None and value < self.low:
@@ -104,12 +118,45 @@ class Param:
         if self.check is not None:
             reason = self.check(value)
             if reason:
-                return f'{self.name}: {reason}'
+                return f'{self.name}: {bounded(reason, 300)}'
         return None
+
+    def override_problem(self, override: Parameter) -> str | None:
+        """Why a start-up override (``-p name:=value``, params file) is not acceptable."""
+        given = override.type_
+        if given == Parameter.Type.NOT_SET and self.type in _ARRAY_TYPES.values():
+            return None  # '[]': rcl cannot type an empty list; it stands for any array type
+        if given != self.type:
+            hint = ' (write 5.0, not 5)' if (self.type == Parameter.Type.DOUBLE
+                                             and given == Parameter.Type.INTEGER) else ''
+            got = ('an empty value' if given == Parameter.Type.NOT_SET
+                   else f'{_TYPE_WORDS[given][1]} {brief(override.value)}')
+            return f'{self.name} must be {_TYPE_WORDS[self.type][0]}{hint}, got {got}'
+        return self.problem(list(override.value) if isinstance(self.default, list)
+                            else override.value)
 
 
 _ARRAY_TYPES = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
                 int: Parameter.Type.INTEGER_ARRAY}
+#: How messages name each parameter type: as expected, and as given.
+_TYPE_WORDS = {
+    Parameter.Type.NOT_SET: ('unset', 'unset'),
+    Parameter.Type.BOOL: ('true or false', 'boolean'),
+    Parameter.Type.INTEGER: ('an integer', 'integer'),
+    Parameter.Type.DOUBLE: ('a floating-point number', 'floating-point number'),
+    Parameter.Type.STRING: ('a string', 'string'),
+    Parameter.Type.BYTE_ARRAY: ('a list of bytes', 'list of bytes'),
+    Parameter.Type.BOOL_ARRAY: ('a list of booleans', 'list of booleans'),
+    Parameter.Type.INTEGER_ARRAY: ('a list of integers', 'list of integers'),
+    Parameter.Type.DOUBLE_ARRAY: ('a list of floating-point numbers',
+                                  'list of floating-point numbers'),
+    Parameter.Type.STRING_ARRAY: ('a list of strings', 'list of strings'),
+}
+
+
+def _overrides(node: Node) -> dict[str, Parameter]:
+    """Return the node's start-up parameter overrides by name (rclpy keeps them privately)."""
+    return dict(getattr(node, '_parameter_overrides', None) or {})
 
 
 def _descriptor(p: Param) -> ParameterDescriptor:
@@ -131,28 +178,39 @@ def declare_parameters(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     Declare ``params`` on ``node`` and validate their values.
 
-    Their start-up values are validated, and invalid values set later are rejected.
+    Their start-up values are validated (overrides before rclpy's descriptor check sees
+    them), and invalid values set later are rejected.
 
     :returns: the values by name, kept up to date when parameters are set later (so hot
         loops read a dict instead of calling get_parameter).
     :raises ConfigError: naming the parameter when a start-up value is invalid.
     """
     by_name = {p.name: p for p in params}
+    overrides = _overrides(node)
     values = {}
     for p in params:
-        if isinstance(p.default, list) and not p.default:
-            node.declare_parameter(p.name, _ARRAY_TYPES[p.item], _descriptor(p))
-            try:
-                value = list(node.get_parameter(p.name).value)
-            except ParameterUninitializedException:
-                value = []
-        else:
-            node.declare_parameter(p.name, p.default, _descriptor(p))
-            value = node.get_parameter(p.name).value
+        if p.name in overrides:
+            reason = p.override_problem(overrides[p.name])
+            if reason:
+                raise ConfigError(f'parameter {reason}')
+        try:
+            if isinstance(p.default, list) and not p.default:
+                node.declare_parameter(p.name, _ARRAY_TYPES[p.item], _descriptor(p))
+                try:
+                    value = list(node.get_parameter(p.name).value)
+                except ParameterUninitializedException:
+                    value = []
+            else:
+                node.declare_parameter(p.name, p.default, _descriptor(p))
+                value = node.get_parameter(p.name).value
+        except ParameterException as exc:  # a case override_problem missed
+            raise ConfigError(f'parameter {p.name}: {bounded(" ".join(str(exc).split()), 300)}'
+                              ) from None
         reason = p.problem(value)
         if reason:
             raise ConfigError(f'parameter {reason}')
         values[p.name] = value
+    _refuse_unknown_parameters(node)
 
     def on_set(changes: list) -> SetParametersResult:  # noqa: ANN001
         for change in changes:
@@ -187,33 +245,126 @@ def is_shutdown_race(exc: BaseException) -> bool:
     return isinstance(exc, (RCLError, RuntimeError)) and not rclpy.ok()
 
 
+def _ros_arg_values(argv: Sequence[str], flags: tuple[str, ...]) -> list[str]:
+    """Values of ``flags`` (e.g. '-p') in the ROS sections (--ros-args ... [--]) of argv."""
+    values, ros = [], False
+    for i, arg in enumerate(argv):
+        if arg == '--ros-args':
+            ros = True
+        elif arg == '--':
+            ros = False
+        elif ros and arg in flags and i + 1 < len(argv):
+            values.append(argv[i + 1])
+    return values
+
+
+def _flat_names(params: dict[str, Any], prefix: str = '') -> list[str]:
+    """Parameter names of a ros__parameters mapping, nested mappings joined by dots."""
+    names = []
+    for key, value in params.items():
+        name = f'{prefix}{key}'
+        names.extend(_flat_names(value, name + '.') if isinstance(value, dict) else [name])
+    return names
+
+
+def _params_files(argv: Sequence[str]) -> dict[str, Any]:
+    """
+    Read the --params-file files of ``argv`` as untrusted YAML, before rcl does.
+
+    rcl reads them too, but accepts a file that is not UTF-8 or not a mapping without a word,
+    and lets a duplicate key win silently.
+
+    :returns: the parsed files by path.
+    :raises ConfigError: naming the file for one that is not a mapping of safe YAML.
+    """
+    files = {}
+    for path in _ros_arg_values(argv, ('--params-file',)):
+        data = load_yaml(path, 'parameters file', ConfigError)
+        if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+            raise ConfigError(f'{path}: a parameters file maps node names to '
+                              '{ros__parameters: {name: value}}')
+        files[path] = data
+    return files
+
+
+#: The command line and parameters files of the node_main running in this process.
+_startup: tuple[list[str], dict[str, Any]] | None = None
+
+
+def _refuse_unknown_parameters(node: Node) -> None:
+    """
+    Refuse parameters set for this node that it does not declare (rclpy would ignore them).
+
+    Those are the names of ``-p name:=value`` rules, and the names in a parameters-file
+    section addressed to this node by name (a wildcard section such as '/**' may hold
+    parameters of other nodes). Only under :func:`node_main`, which knows the command line.
+
+    :raises ConfigError: naming the first such parameter.
+    """
+    if _startup is None:
+        return
+    argv, files = _startup
+    names = set()
+    for rule in _ros_arg_values(argv, ('-p', '--param')):
+        match = re.match(r'([^:=]+):=', rule)
+        if match:
+            names.add(match[1])
+    own = {node.get_name(), node.get_fully_qualified_name().lstrip('/')}
+    for data in files.values():
+        for key, section in data.items():
+            params = section.get('ros__parameters')
+            if str(key).lstrip('/') in own and isinstance(params, dict):
+                names.update(_flat_names(params))
+    unknown = sorted(n for n in names if not node.has_parameter(n))
+    if unknown:
+        raise ConfigError(f'parameter {bounded(unknown[0], 100)}: {node.get_name()} has no '
+                          'such parameter (see docs/nodes.md)')
+
+
+def _rcl_reason(exc: BaseException) -> str:
+    """Return an rcl error on one line, without rcl's source locations."""
+    text = ' '.join(str(exc).split())
+    text = re.sub(r',? at /\S+:\d+', '', text).replace('. Error: error not set', '')
+    return bounded(text.removeprefix('failed to initialize rcl: '), 500)
+
+
 def node_main(name: str, make_node: Callable[[], Node],
               spin: Callable[[Node], None] = rclpy.spin, args: list[str] | None = None) -> int:
     """
     Run the Jazzy node idiom: init, create, spin until shut down, destroy, try_shutdown.
 
-    Bad input (an :class:`AstopError` from the node's start-up checks, or ROS arguments rcl
-    cannot parse) is logged as one line and gives exit code 2, without a traceback.
+    Bad input gives one line and exit code 2, without a traceback: an :class:`AstopError`
+    from the node's start-up checks (bad parameter values among them), ROS arguments rcl
+    cannot parse, a parameters file that is not safe YAML, and a parameter set on the command
+    line (or in the node's own section of a parameters file) that the node does not have.
 
     :param name: logger name for start-up errors.
     :param make_node: creates the node (after rclpy.init).
     :param spin: runs the node until shutdown (default: rclpy.spin).
-    :param args: command-line arguments for rclpy.init.
+    :param args: command-line arguments for rclpy.init (default: sys.argv).
     :returns: the process exit code.
     """
+    global _startup
+    argv = list(sys.argv if args is None else args)
+    try:
+        _startup = (argv, _params_files(argv))
+    except AstopError as exc:
+        print(f'{name}: error: {bounded(str(exc))}', file=sys.stderr)
+        return 2
     node = None
     try:
         rclpy.init(args=args)
         node = make_node()
+        _refuse_unknown_parameters(node)  # for a node without declare_parameters
         spin(node)
     except AstopError as exc:
-        rclpy.logging.get_logger(name).error(str(exc))
+        rclpy.logging.get_logger(name).error(bounded(str(exc)))
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (RCLError, RuntimeError) as exc:
         if node is None and isinstance(exc, RCLError):
-            print(f'{name}: error: {exc}', file=sys.stderr)
+            print(f'{name}: error: {_rcl_reason(exc)}', file=sys.stderr)
             return 2
         if not is_shutdown_race(exc):
             raise
