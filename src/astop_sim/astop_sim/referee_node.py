@@ -25,9 +25,11 @@ from typing import Any
 
 from astop_interfaces.msg import Contact, Decision, Trial, TrialResult
 from astop_interfaces.srv import ResetWorld
+from astop_policy.core.datafile import brief, load_yaml
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
+from astop_policy.core.policy import MAX_NAME_CHARS
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topic, EVENT_QOS,
                                   FRAME_ID, LATCHED_QOS, node_main, Param, POSE_SUB_QOS,
                                   POSES_TOPIC, RESET_SERVICE, RESULT_QOS, TRIAL_RESULT_TOPIC,
@@ -39,7 +41,6 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-import yaml
 
 PARAMS = (
     Param('graph', 'fig3', 'Graph file or shipped graph name', read_only=True),
@@ -74,12 +75,7 @@ def load_schedule(path: str, drones: list[str], seats: int) -> list[dict[str, An
 
     :raises ConfigError: naming the file and entry when an entry is invalid.
     """
-    try:
-        data = yaml.safe_load(pathlib.Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read schedule file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML/JSON ({exc})') from None
+    data = load_yaml(path, 'schedule file', ConfigError)
     if not isinstance(data, list) or not data:
         raise ConfigError(f'{path}: a schedule is a non-empty list of trials')
     out = []
@@ -87,19 +83,26 @@ def load_schedule(path: str, drones: list[str], seats: int) -> list[dict[str, An
         where = f'{path}: trial {k}'
         if not isinstance(item, dict) or 'drones' not in item:
             raise ConfigError(f'{where} must be a mapping with drones (and seats, policy_ids)')
+        unknown = sorted(map(str, set(item) - {'drones', 'seats', 'policy_ids'}))
+        if unknown:
+            raise ConfigError(f'{where}: unknown field(s) {brief(unknown)}; expected drones, '
+                              'seats, policy_ids')
         names = item['drones']
-        if not isinstance(names, list) or not names or any(n not in drones for n in names):
-            raise ConfigError(f'{where}: drones {names!r} must be a non-empty list of known '
-                              f'drones {drones}')
+        if (not isinstance(names, list) or not names or any(n not in drones for n in names)
+                or len(set(names)) != len(names)):
+            raise ConfigError(f'{where}: drones {brief(names)} must be a non-empty list of '
+                              f'distinct known drones {drones}')
         seat_list = item.get('seats', [drones.index(n) for n in names])
         if (not isinstance(seat_list, list) or len(seat_list) != len(names)
+                or any(type(s) is not int for s in seat_list)
                 or sorted(seat_list) != list(range(seats))):
-            raise ConfigError(f'{where}: seats {seat_list!r} must seat every one of the '
+            raise ConfigError(f'{where}: seats {brief(seat_list)} must seat every one of the '
                               f'{seats} seats once')
         ids = item.get('policy_ids', [''] * len(names))
         if not isinstance(ids, list) or len(ids) != len(names) or not all(
-                isinstance(i, str) for i in ids):
-            raise ConfigError(f'{where}: policy_ids must be one string per drone')
+                isinstance(i, str) and len(i) <= MAX_NAME_CHARS for i in ids):
+            raise ConfigError(f'{where}: policy_ids must be one string (of at most '
+                              f'{MAX_NAME_CHARS} characters) per drone')
         out.append({'drones': list(names), 'seats': [int(s) for s in seat_list],
                     'policy_ids': ids})
     return out
