@@ -34,7 +34,7 @@ def test_missing_policies_are_reported(tmp_path):
 
 def test_zero_trials_is_refused(capsys):
     assert main(['--trials', '0']) == 2
-    assert 'crossplay: error: trials must be >= 1, got 0' in capsys.readouterr().err
+    assert 'crossplay: error: trials must be in 1..100000, got 0' in capsys.readouterr().err
 
 
 def test_table_reports_normalised_sim_and_game_rewards():

@@ -12,15 +12,24 @@ import ast
 import dataclasses
 import inspect
 import pathlib
+import re
 import sys
 import textwrap
 import time
 from typing import Any, Sequence
 
-from astop_policy.core.errors import AstopError, ConfigError, run_command
+from astop_policy.core.errors import (AstopError, ConfigError, float_arg, int_arg,
+                                      run_command)
 import numpy as np
 
 DEFAULT_OUT = 'out'
+#: Most training iterations of one policy (a run at the limit takes minutes).
+MAX_ITERATIONS = 10**9
+#: Largest training batch (each iteration of a batch holds a few arrays of int64).
+MAX_BATCH = 2**20
+#: Most worker processes.
+MAX_WORKERS = 64
+_ARG_TYPES = {int: int_arg(), float: float_arg, str: str}
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -45,7 +54,7 @@ def add_dataclass_options(parser: argparse.ArgumentParser, cls: type,
         kind = type(f.default)
         if kind not in (int, float, str):
             continue
-        parser.add_argument('--' + f.name.replace('_', '-'), dest=f.name, type=kind,
+        parser.add_argument('--' + f.name.replace('_', '-'), dest=f.name, type=_ARG_TYPES[kind],
                             default=f.default,
                             help=f'{docs.get(f.name, "")} (default: {f.default})')
 
@@ -72,6 +81,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     game = load_game(args.graph)
     config = dataclass_from_args(TrainConfig, args).validate()
+    iterations, batch = config.budget(game)
+    if iterations > MAX_ITERATIONS:
+        raise ConfigError(f'{game.name}: {iterations} training iterations, more than the limit '
+                          f'of {MAX_ITERATIONS} (lower --iterations or --samples-per-action)')
+    if batch > MAX_BATCH:
+        raise ConfigError(f'batch_size {batch} is more than the limit of {MAX_BATCH}')
     start = time.perf_counter()
     result = train(game, config, np.random.default_rng(config.seed))
     seconds = time.perf_counter() - start
@@ -199,14 +214,19 @@ def cmd_table1(args: argparse.Namespace) -> int:
     """Run ``astop table1``: only the random-graph protocol."""
     from astop_policy.core.experiments import Table1Config, table1
 
+    from astop_policy.core.graph import check_game_size
+
     cells = Table1Config.cells
     if args.cells:
-        try:
-            cells = tuple(tuple(int(v) for v in c.split('x')) for c in args.cells.split(','))
-        except ValueError:
-            raise ConfigError(f"--cells must look like '2x5,3x7', got {args.cells!r}") from None
+        parts = [re.fullmatch(r'(\d{1,6})x(\d{1,6})', c.strip()) for c in args.cells.split(',')]
+        if not all(parts):
+            raise ConfigError(f"--cells must look like '2x5,3x7' (robots x locations), got "
+                              f'{args.cells[:100]!r}')
+        cells = tuple((int(p[1]), int(p[2])) for p in parts)
     config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=cells,
                           workers=args.workers, seed=args.seed).validate()
+    for n, m in config.cells:
+        check_game_size(n, m, f'--cells {n}x{m}')
     bar = _progress(config.graphs * len(config.cells), 'Table 1 graphs')
     result = table1(config, lambda cell, done: bar.update(1))
     bar.close()
@@ -285,35 +305,41 @@ def build_parser() -> argparse.ArgumentParser:
                                   cmd_demo)):
         p = sub.add_parser(name, help=helptext)
         p.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: out)')
-        p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
+        p.add_argument('--workers', type=int_arg(1, MAX_WORKERS), default=2,
+                       help='worker processes (default: 2)')
         if name == 'reproduce':
             p.add_argument('--quick', action='store_true',
                            help='Table 1 with 20 graphs per cell instead of 1200')
-            p.add_argument('--graphs', type=int, help='Table 1 graphs per cell (overrides)')
+            p.add_argument('--graphs', type=int_arg(1), help='Table 1 graphs per cell (overrides)')
             p.add_argument('--no-table1', action='store_true', help='only Figures 4, 6 and 7')
         p.set_defaults(func=func)
 
     p = sub.add_parser('table1', help='the random-graph protocol of Table 1')
-    p.add_argument('--graphs', type=int, default=1200, help='graphs per cell (default: 1200)')
-    p.add_argument('--seeds', type=int, default=4,
+    p.add_argument('--graphs', type=int_arg(), default=1200,
+                   help='graphs per cell (default: 1200)')
+    p.add_argument('--seeds', type=int_arg(), default=4,
                    help='policies per learner per graph, at least the robots (default: 4)')
     p.add_argument('--cells', help="cells as '2x5,3x7' (default: the paper's ten)")
-    p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
-    p.add_argument('--seed', type=int, default=0, help='base seed of the graphs (default: 0)')
+    p.add_argument('--workers', type=int_arg(1, MAX_WORKERS), default=2,
+                   help='worker processes (default: 2)')
+    p.add_argument('--seed', type=int_arg(0), default=0,
+                   help='base seed of the graphs (default: 0)')
     p.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: out)')
     p.set_defaults(func=cmd_table1)
 
     p = sub.add_parser('policies', help='regenerate the shipped policy files')
     p.add_argument('--out', default='policies', help='directory (default: policies)')
-    p.add_argument('--seeds', type=int, default=30, help='seeds per learner (default: 30)')
+    p.add_argument('--seeds', type=int_arg(1, 10_000), default=30,
+                   help='seeds per learner (default: 30)')
     p.set_defaults(func=cmd_policies)
 
     p = sub.add_parser('bench', help='learner speed and Table 1 wall time')
     p.add_argument('--full', action='store_true',
                    help='run the full Table 1 protocol instead of estimating it')
-    p.add_argument('--sample-graphs', type=int, default=12,
+    p.add_argument('--sample-graphs', type=int_arg(1), default=12,
                    help='graphs per cell timed for the estimate (default: 12)')
-    p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
+    p.add_argument('--workers', type=int_arg(1, MAX_WORKERS), default=2,
+                   help='worker processes (default: 2)')
     p.add_argument('--paths', action='store_true',
                    help='only time the shortest paths of chain graphs (1000 to 4000 locations)')
     p.set_defaults(func=cmd_bench)

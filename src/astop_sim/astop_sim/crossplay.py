@@ -27,7 +27,8 @@ import sys
 import time
 from typing import Sequence
 
-from astop_policy.core.errors import AstopError, ConfigError, run_command
+from astop_policy.core.errors import (AstopError, ConfigError, float_arg, int_arg,
+                                      run_command)
 from astop_policy.core.graph import load_graph
 from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
 import numpy as np
@@ -39,6 +40,8 @@ PAIRINGS = {
     'fig5': (('SP', 'SP', 'SP'), ('SP', 'SP', 'ASTOP'), ('SP', 'ASTOP', 'ASTOP'),
              ('ASTOP', 'ASTOP', 'ASTOP')),
 }
+#: Most trials per pairing (trial ids are uint32; a session of this many runs for days).
+MAX_TRIALS = 100_000
 PAPER = {('SP', 'SP'): 0.52, ('SP', 'ASTOP'): 0.92, ('ASTOP', 'ASTOP'): 0.84,
          ('SP', 'SP', 'SP'): 0.438, ('SP', 'SP', 'ASTOP'): 0.636,
          ('SP', 'ASTOP', 'ASTOP'): 0.746}
@@ -79,10 +82,13 @@ class CrossplayConfig:
         for g in self.graphs:
             if g not in PAIRINGS:
                 raise ConfigError(f'graph {g!r} has no pairings; choose from {list(PAIRINGS)}')
-        if self.trials < 1:
-            raise ConfigError(f'trials must be >= 1, got {self.trials}')
-        if self.real_time_factor < 0:
-            raise ConfigError(f'real_time_factor must be >= 0, got {self.real_time_factor}')
+        if not 1 <= self.trials <= MAX_TRIALS:
+            raise ConfigError(f'trials must be in 1..{MAX_TRIALS}, got {self.trials}')
+        if self.seed < 0:
+            raise ConfigError(f'seed must be >= 0, got {self.seed}')
+        if not 0 <= self.real_time_factor <= 1000:
+            raise ConfigError(f'real_time_factor must be in [0, 1000], got '
+                              f'{self.real_time_factor}')
         if self.record not in ('none', 'session', 'trial'):
             raise ConfigError(f"record must be 'none', 'session' or 'trial', got {self.record!r}")
         if self.storage not in ('mcap', 'sqlite3'):
@@ -257,15 +263,17 @@ def build_parser() -> argparse.ArgumentParser:
                                      description=__doc__.strip().split('\n')[0])
     parser.add_argument('--graph', choices=['fig3', 'fig5', 'both'], default='both',
                         help='graph(s) to play (default: both)')
-    parser.add_argument('--trials', type=int, help='trials per pairing (default: 30; --quick: 4)')
+    parser.add_argument('--trials', type=int_arg(),
+                        help='trials per pairing (default: 30; --quick: 4)')
     parser.add_argument('--quick', action='store_true', help='4 trials per pairing')
-    parser.add_argument('--rtf', type=float, default=CrossplayConfig.real_time_factor,
+    parser.add_argument('--rtf', type=float_arg, default=CrossplayConfig.real_time_factor,
                         help='real-time factor of the world (default: %(default)s)')
-    parser.add_argument('--seed', type=int, default=0, help='seed of the team draws')
+    parser.add_argument('--seed', type=int_arg(), default=0, help='seed of the team draws')
     parser.add_argument('--policies', default='',
                         help='policy directory (default: ./policies, else the installed copy)')
     parser.add_argument('--out', default='out/crossplay', help='output directory')
-    parser.add_argument('--domain-id', type=int, default=-1, help='ROS_DOMAIN_ID to use')
+    parser.add_argument('--domain-id', type=int_arg(), default=-1,
+                        help='ROS_DOMAIN_ID to use')
     parser.add_argument('--record', choices=['none', 'session', 'trial'], default='none',
                         help='record bags: one per graph session, or one per trial')
     parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap',

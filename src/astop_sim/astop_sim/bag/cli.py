@@ -19,7 +19,7 @@ import pathlib
 import sys
 from typing import Sequence
 
-from astop_policy.core.errors import run_command
+from astop_policy.core.errors import int_arg, run_command
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -64,7 +64,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     info.set_defaults(run=_info)
     plot = sub.add_parser('plot', help='top-down PNG of one trial')
     plot.add_argument('bag', help='bag directory, or a .mcap/.db3 file')
-    plot.add_argument('--trial', type=int, help="trial id (default: the bag's first trial)")
+    plot.add_argument('--trial', type=int_arg(0, 2**32 - 1),
+                      help="trial id (default: the bag's first trial)")
     plot.add_argument('--graph', help='graph file or shipped name (default: the shipped graph '
                       "with the trial's fingerprint)")
     plot.add_argument('-o', '--output', help='PNG path (default: <bag>_trial<id>.png)')
