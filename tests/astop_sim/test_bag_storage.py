@@ -139,7 +139,7 @@ def test_bad_metadata(tmp_path):
     path = _write_strings(tmp_path / 'bag')
     meta = path / 'metadata.yaml'
     meta.write_text('rosbag2_bagfile_information: [\n')
-    with pytest.raises(BagError, match='bad metadata.yaml') as err:
+    with pytest.raises(BagError, match='metadata.yaml: not valid YAML') as err:
         _read_all(path)
     assert '\n' not in str(err.value)
     meta.write_text('something_else: 1\n')

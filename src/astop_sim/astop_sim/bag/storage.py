@@ -16,6 +16,7 @@ import os
 import pathlib
 from typing import Iterable, Iterator, Mapping, Sequence
 
+from astop_policy.core.datafile import load_yaml
 from astop_sim.bag.errors import BagError
 from astop_sim.bag.qos import to_rosbags
 from astop_sim.bag.typestore import ensure_type, make_typestore, rihs01
@@ -207,6 +208,8 @@ def open_bag(path: str | os.PathLike[str]) -> Iterator[Reader]:
     :raises BagError: for a missing, foreign, corrupt or truncated bag.
     """
     p = resolve_bag(path)
+    if p.is_dir():  # untrusted YAML: refuse aliases, duplicate keys... before rosbags reads it
+        load_yaml(p / 'metadata.yaml', 'bag metadata file', BagError)
     try:
         reader = Reader(p)
         reader.open()
