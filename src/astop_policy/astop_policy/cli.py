@@ -18,8 +18,8 @@ import textwrap
 import time
 from typing import Any, Sequence
 
-from astop_policy.core.errors import (AstopError, ConfigError, float_arg, int_arg,
-                                      run_command)
+from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, float_arg,
+                                      int_arg, run_command)
 import numpy as np
 
 DEFAULT_OUT = 'out'
@@ -285,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``astop``."""
     from astop_policy.core.learners import TrainConfig
 
-    parser = argparse.ArgumentParser(prog='astop', description=__doc__.strip().split('\n')[0])
+    parser = ArgumentParser(prog='astop', description=__doc__.strip().split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
 
     p = sub.add_parser('train', help='train one policy and write its policy file')

@@ -27,8 +27,8 @@ import sys
 import time
 from typing import Sequence
 
-from astop_policy.core.errors import (AstopError, ConfigError, float_arg, int_arg,
-                                      run_command)
+from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, float_arg,
+                                      int_arg, run_command)
 from astop_policy.core.graph import load_graph
 from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
 import numpy as np
@@ -259,8 +259,8 @@ def table(graph_name: str, rows: list[dict], trials: int) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``ros2 run astop_sim crossplay``."""
-    parser = argparse.ArgumentParser(prog='ros2 run astop_sim crossplay',
-                                     description=__doc__.strip().split('\n')[0])
+    parser = ArgumentParser(prog='ros2 run astop_sim crossplay',
+                            description=__doc__.strip().split('\n')[0])
     parser.add_argument('--graph', choices=['fig3', 'fig5', 'both'], default='both',
                         help='graph(s) to play (default: both)')
     parser.add_argument('--trials', type=int_arg(),

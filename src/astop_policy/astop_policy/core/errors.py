@@ -9,7 +9,7 @@ import argparse
 import errno
 import math
 import sys
-from typing import Callable
+from typing import Callable, NoReturn
 
 #: Longest error message a command prints, characters (user data is quoted bounded already;
 #: this also bounds messages that carry a log tail).
@@ -37,6 +37,18 @@ class PolicyFileError(AstopError):
 
 class ConfigError(AstopError):
     """An experiment or training configuration value is out of range."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors are one line on stderr with exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """
+        Print ``PROG: error: MESSAGE`` and a pointer to ``--help``; exit 2.
+
+        :param message: what is wrong with the command line
+        """
+        self.exit(2, f"{self.prog}: error: {bounded(message, 500)} (see '{self.prog} --help')\n")
 
 
 def run_command(prog: str, call: Callable[[], int], interrupted: str = 'interrupted') -> int:
@@ -76,12 +88,16 @@ def int_arg(low: int = -2**63, high: int = 2**63 - 1) -> Callable[[str], int]:
 
     argparse turns its error into one usage line and exit code 2.
     """
+    if high < 2**63 - 1:
+        wanted = f'an integer in {low}..{high}'
+    else:
+        wanted = 'a 64-bit integer' if low == -2**63 else f'a 64-bit integer >= {low}'
+
     def parse(text: str) -> int:
         digits = text.strip().lstrip('+-')
         value = int(text) if digits.isdigit() and len(digits) <= 19 else None
         if value is None or not low <= value <= high:
-            raise argparse.ArgumentTypeError(
-                f'must be an integer in {low}..{high}, got {bounded(repr(text), 40)}')
+            raise argparse.ArgumentTypeError(f'must be {wanted}, got {bounded(repr(text), 40)}')
         return value
     return parse
 

@@ -19,7 +19,7 @@ import pathlib
 import sys
 from typing import Sequence
 
-from astop_policy.core.errors import int_arg, run_command
+from astop_policy.core.errors import ArgumentParser, int_arg, run_command
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -56,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return record_main(['bag record'] + argv[1:])
         from astop_sim.replay import main as play_main
         return play_main(['bag play'] + argv[1:])
-    parser = argparse.ArgumentParser(prog='bag', description=__doc__.strip().split('\n')[0])
+    parser = ArgumentParser(prog='bag', description=__doc__.strip().split('\n')[0])
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     info = sub.add_parser('info', help='topics, counts, duration and trials of a bag')
     info.add_argument('bag', help='bag directory, or a .mcap/.db3 file')

@@ -18,7 +18,9 @@ import importlib
 import os
 import signal
 import sys
-from typing import Callable, NoReturn, Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
+
+from astop_policy.core.errors import ArgumentParser
 
 PROG = 'ros2'
 
@@ -57,18 +59,6 @@ def raise_terminated(signum: int, frame: object) -> None:
     :param frame: the interrupted frame
     """
     raise Terminated()
-
-
-class ArgumentParser(argparse.ArgumentParser):
-    """An argparse parser whose usage errors are one line on stderr with exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        """
-        Print ``PROG: error: MESSAGE`` and a pointer to ``--help``; exit 2.
-
-        :param message: what is wrong with the command line
-        """
-        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 @dataclass(frozen=True)
