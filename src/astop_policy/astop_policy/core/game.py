@@ -18,6 +18,7 @@ import functools
 import os
 from typing import Any, Mapping, Sequence
 
+from astop_policy.core.datafile import brief
 from astop_policy.core.errors import GameError
 from astop_policy.core.graph import Graph
 import numpy as np
@@ -241,15 +242,22 @@ def game_from_dict(data: Any, source: str = '<dict>') -> Game:
     unknown = sorted(set(map(str, data)) - {'name', 'description', 'kind', 'payoff',
                                             'symmetries'})
     if unknown:
-        raise GameError(f'{source}: unknown field(s) {unknown}')
+        raise GameError(f'{source}: unknown field(s) {brief(unknown)}')
     try:
         table = np.array(data['payoff'], dtype=float)
     except (TypeError, ValueError):
         raise GameError(f"{source}: 'payoff' must be a rectangular nested list of numbers") \
             from None
-    name = str(data.get('name', os.path.splitext(os.path.basename(source))[0]))
+    name = data.get('name', os.path.splitext(os.path.basename(source))[0])
+    if not isinstance(name, str):
+        raise GameError(f"{source}: 'name' must be a string, got {brief(name)}")
+    symmetries = data.get('symmetries') or []
+    if not isinstance(symmetries, list) or not all(
+            isinstance(s, list) and all(type(a) is int for a in s) for s in symmetries):
+        raise GameError(f"{source}: 'symmetries' must be a list of action permutations "
+                        '(lists of integers)')
     try:
-        return Game(table, name=name, symmetries=data.get('symmetries') or ())
+        return Game(table, name=name, symmetries=symmetries)
     except GameError as exc:
         raise GameError(f'{source}: {exc}') from None
 
