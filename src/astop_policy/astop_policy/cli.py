@@ -91,6 +91,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     result = train(game, config, np.random.default_rng(config.seed))
     seconds = time.perf_counter() - start
     policy_id = args.policy_id or f'{game.name}-{config.algorithm.lower()}-s{config.seed:02d}'
+    if not re.fullmatch(r'[A-Za-z0-9_.-]{1,200}', policy_id):
+        raise ConfigError(f'policy id {policy_id[:100]!r} must be 1 to 200 letters, digits, '
+                          "'_', '-' or '.' (it names the policy file)")
     out = pathlib.Path(args.output or f'{policy_id}.json')
     policy = save_policy(out, result, policy_id)
     trained = float(game.normalised(result.training_reward()))

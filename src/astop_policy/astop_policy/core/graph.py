@@ -44,6 +44,8 @@ MAX_EDGES = 25000
 #: arrays of this length (about 100 bytes per joint action in all, 1.6 GiB at the limit).
 MAX_JOINT_ACTIONS = 2**24
 
+#: A graph's name (it names policy files and appears in every message about the graph).
+_NAME = re.compile(r'[A-Za-z0-9_.-]{1,64}')
 _NODE_FIELDS = {'id', 'x', 'y', 'start', 'value', 'label'}
 _EDGE_FIELDS = {'from', 'to', 'cost'}
 _TOP_FIELDS = {'name', 'description', 'nodes', 'edges', 'agents', 'symmetries'}
@@ -301,7 +303,7 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
         raise _fail(source, 'a graph file must be a mapping with nodes, edges and agents')
     unknown = sorted(set(map(str, data)) - _TOP_FIELDS)
     if unknown:
-        raise _fail(source, f'unknown top-level field(s) {unknown}; '
+        raise _fail(source, f'unknown top-level field(s) {brief(unknown)}; '
                             f'expected {sorted(_TOP_FIELDS)}')
     for key in ('nodes', 'edges', 'agents'):
         if key not in data:
@@ -414,11 +416,15 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
                                 f'{brief(sorted(perm))}')
         symmetries.append({k: v for k, v in perm.items() if k != v})
 
-    name = data.get('name', pathlib.Path(source).stem if source != '<dict>' else 'graph')
+    default = re.sub(r'[^A-Za-z0-9_.-]', '_', pathlib.Path(source).stem)[:64]
+    name = data.get('name', default if source != '<dict>' and default else 'graph')
     description = data.get('description', '')
     if not isinstance(name, str) or not isinstance(description, str):
         raise _fail(source, "'name' and 'description' must be strings")
-    graph = Graph(str(name), description, tuple(nodes[i] for i in sorted(nodes)), tuple(edges),
+    if not _NAME.fullmatch(name):
+        raise _fail(source, f"'name' must be 1 to 64 letters, digits, '_', '-' or '.' (it names "
+                            f'policy files), got {brief(name)}')
+    graph = Graph(name, description, tuple(nodes[i] for i in sorted(nodes)), tuple(edges),
                   tuple(agents), tuple(symmetries), source)
 
     for k, start in enumerate(graph.agents):
