@@ -25,6 +25,14 @@ is rejected with the reason). Read-only parameters are only read at start-up. Pa
 also come from a YAML file: `--ros-args --params-file FILE` (see
 `src/astop_sim/config/world.yaml`). Every node also has ROS's `use_sim_time`; the drones, the
 referee and the recorder need `use_sim_time:=true` to run on the world's `/clock`.
+
+At start-up these are bad input too (one line, exit code 2), before rclpy's own checks
+would raise: a value of the wrong type (a double is written `5.0`, not `5`; a string that
+looks like a number is quoted, `graph:="'5'"`), `:=[]` for a parameter that is not a list, a
+parameter the node does not have (from `-p`, or from the node's own section of a parameters
+file; a wildcard section such as `/**` may hold other nodes' parameters), and a parameters
+file that is not safe YAML as graph files are (see docs/graph-format.md: UTF-8, no anchors or
+aliases, no duplicate keys).
 """
 
 
