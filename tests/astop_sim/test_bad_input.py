@@ -80,6 +80,8 @@ COMMANDS = [
      + f"... (362 more characters) (see '{CROSSPLAY} --help')"),
     ('crossplay: negative seed (a ValueError before)', 'astop_sim.crossplay', ['--seed', '-1'],
      'crossplay: error: seed must be >= 0, got -1'),
+    ('crossplay: missing policy directory', 'astop_sim.crossplay', ['--policies', '{d}/nope'],
+     'crossplay: error: {d}/nope: no such policy directory'),
     ('bag: alias bomb in metadata.yaml', 'astop_sim.bag.cli', ['info', '{d}/bomb'],
      'bag info: error: {d}/bomb/metadata.yaml: line 2, column 6: YAML anchors (&a) are not '
      'allowed'),

@@ -93,6 +93,8 @@ class CrossplayConfig:
             raise ConfigError(f"record must be 'none', 'session' or 'trial', got {self.record!r}")
         if self.storage not in ('mcap', 'sqlite3'):
             raise ConfigError(f"storage must be 'mcap' or 'sqlite3', got {self.storage!r}")
+        if self.policies and not pathlib.Path(self.policies).is_dir():
+            raise ConfigError(f'{self.policies[:200]}: no such policy directory')
         if not -1 <= self.domain_id <= 232:
             raise ConfigError(f'domain_id must be in 0..232 (or -1), got {self.domain_id}')
         return self
