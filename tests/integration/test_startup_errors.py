@@ -69,7 +69,7 @@ def test_world_refuses_bad_robot_names(session, tmp_path):
 
 def test_world_refuses_an_unknown_parameter(session):
     session.world('fig3', real_time_factr=2.0)
-    _fails(session, 'world', 'unknown parameter(s) of crazyflie_server: real_time_factr')
+    _fails(session, 'world', 'parameter real_time_factr: crazyflie_server has no such parameter')
 
 
 def test_world_refuses_an_invalid_graph_file(session, tmp_path):

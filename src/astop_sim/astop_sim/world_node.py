@@ -44,8 +44,8 @@ from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARK
                                   drone_topic, EVENT_QOS, FRAME_ID, is_shutdown_race,
                                   LATCHED_QOS, MARKERS_TOPIC, node_main, Param,
                                   parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
-                                  RESET_SERVICE, ROBOT_POSE_QOS, SETPOINT_QOS, STATUS_QOS,
-                                  TF_QOS, TF_TOPIC)
+                                  refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
+                                  SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC)
 from astop_sim.arena import value_colour, world_setup
 from astop_sim.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
                              FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
@@ -142,15 +142,8 @@ def _yaw(q: Any) -> float:  # noqa: ANN401
 
 
 def _fleet(node: Node, p: dict, graph: Any) -> tuple[list, str]:  # noqa: ANN401
-    """Return the fleet of the server and where it came from; refuse unknown parameters."""
+    """Return the fleet of the server and where it came from."""
     overrides = parameter_overrides(node)
-    ours = {param.name for param in PARAMS} | {'use_sim_time'}
-    unknown = sorted(k for k in overrides
-                     if k not in ours and k.split('.')[0] not in FLEET_KEYS + SERVER_KEYS
-                     and not k.endswith('.' + GROUPMASK))
-    if unknown:
-        shown = ', '.join(k[:60] for k in unknown[:5])
-        raise ConfigError(f'unknown parameter(s) of {SERVER_NODE}: {shown}')
     from_params = fleet_from_parameters({k: v.value for k, v in overrides.items()})
     if p['crazyflies_yaml']:
         if from_params is not None:
@@ -168,7 +161,7 @@ class WorldNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:  # noqa: ANN401
         super().__init__(SERVER_NODE, **kwargs)
-        self.p = p = declare_parameters(self, PARAMS)
+        self.p = p = declare_parameters(self, PARAMS, more_to_come=True)
         self.graph = load_graph(p['graph'])
         robots, source = _fleet(self, p, self.graph)
         specs, fence, seats = world_setup(self.graph, robots, p['geofence_margin'],
@@ -193,6 +186,7 @@ class WorldNode(Node):
                 ' with a non-zero group_mask reach it when the masks share a bit'))
             self.group_masks[i] = self._groupmask_value(param)
         self.add_on_set_parameters_callback(self._on_set_groupmask)
+        refuse_unknown_parameters(self)  # now that the fleet's parameters are declared
         self.rng = np.random.default_rng(p['seed'])
         self.lock = threading.Lock()
         self.pending_ll: dict[int, tuple] = {}

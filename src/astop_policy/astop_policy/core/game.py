@@ -18,10 +18,10 @@ import functools
 import os
 from typing import Any, Mapping, Sequence
 
+from astop_policy.core.datafile import brief
 from astop_policy.core.errors import GameError
 from astop_policy.core.graph import Graph
 import numpy as np
-import yaml
 
 #: Two rewards closer than this (relative to the game's largest absolute reward) are equal:
 #: they tie for argmax and share an ASTOP equivalence class.
@@ -242,15 +242,22 @@ def game_from_dict(data: Any, source: str = '<dict>') -> Game:
     unknown = sorted(set(map(str, data)) - {'name', 'description', 'kind', 'payoff',
                                             'symmetries'})
     if unknown:
-        raise GameError(f'{source}: unknown field(s) {unknown}')
+        raise GameError(f'{source}: unknown field(s) {brief(unknown)}')
     try:
         table = np.array(data['payoff'], dtype=float)
     except (TypeError, ValueError):
         raise GameError(f"{source}: 'payoff' must be a rectangular nested list of numbers") \
             from None
-    name = str(data.get('name', os.path.splitext(os.path.basename(source))[0]))
+    name = data.get('name', os.path.splitext(os.path.basename(source))[0])
+    if not isinstance(name, str):
+        raise GameError(f"{source}: 'name' must be a string, got {brief(name)}")
+    symmetries = data.get('symmetries') or []
+    if not isinstance(symmetries, list) or not all(
+            isinstance(s, list) and all(type(a) is int for a in s) for s in symmetries):
+        raise GameError(f"{source}: 'symmetries' must be a list of action permutations "
+                        '(lists of integers)')
     try:
-        return Game(table, name=name, symmetries=data.get('symmetries') or ())
+        return Game(table, name=name, symmetries=symmetries)
     except GameError as exc:
         raise GameError(f'{source}: {exc}') from None
 
@@ -262,13 +269,9 @@ def load_game(path: str | os.PathLike[str]) -> Game:
     :raises GraphError: for an invalid graph file.
     :raises GameError: for an invalid game file or a graph whose rewards cannot be normalised.
     """
-    from astop_policy.core.graph import graph_from_dict, load_graph, resolve_graph_path
+    from astop_policy.core.graph import graph_from_dict, load_graph_data
 
-    resolved = resolve_graph_path(path)
-    try:
-        data = yaml.safe_load(resolved.read_text())
-    except (OSError, yaml.YAMLError):
-        return LocationGame(load_graph(resolved))
+    data, source = load_graph_data(path)
     if isinstance(data, Mapping) and data.get('kind') == 'normal-form':
-        return game_from_dict(data, str(resolved))
-    return LocationGame(graph_from_dict(data, str(resolved)))
+        return game_from_dict(data, source)
+    return LocationGame(graph_from_dict(data, source))

@@ -21,7 +21,7 @@ import pathlib
 import sys
 from typing import Sequence
 
-from astop_policy.core.errors import run_command
+from astop_policy.core.errors import ArgumentParser, int_arg, run_command
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -65,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return record_main(['bag record'] + argv[1:])
         from astop_sim.replay import main as play_main
         return play_main(['bag play'] + argv[1:])
-    parser = argparse.ArgumentParser(prog='bag', description=__doc__.strip().split('\n')[0])
+    parser = ArgumentParser(prog='bag', description=__doc__.strip().split('\n')[0])
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     info = sub.add_parser('info', help='topics, counts, duration and trials of a bag')
     info.add_argument('bag', help='bag directory, or a .mcap/.db3 file')
@@ -73,7 +73,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     info.set_defaults(run=_info)
     plot = sub.add_parser('plot', help='top-down PNG of one trial')
     plot.add_argument('bag', help='bag directory, or a .mcap/.db3 file')
-    plot.add_argument('--trial', type=int, help="trial id (default: the bag's first trial)")
+    plot.add_argument('--trial', type=int_arg(0, 2**32 - 1),
+                      help="trial id (default: the bag's first trial)")
     plot.add_argument('--graph', help='graph file or shipped name (default: the shipped graph '
                       "with the trial's fingerprint)")
     plot.add_argument('-o', '--output', help='PNG path (default: <bag>_trial<id>.png)')
