@@ -84,8 +84,8 @@ CASES = [
     ('missing parameters file', 'astop_sim', 'referee', params_file('nope.yaml'),
      'referee: error: {d}/nope.yaml: cannot read parameters file (No such file or directory)'),
     ('world: integer for a double', 'astop_sim', 'world', p('real_time_factor:=5'),
-     '[crazyflie_server]: parameter real_time_factor must be a floating-point number (write 5.0, not 5), '
-     'got integer 5'),
+     '[crazyflie_server]: parameter real_time_factor must be a floating-point number (write '
+     '5.0, not 5), got integer 5'),
     ('drone: seat out of range', 'astop_policy', 'drone', p('seat:=-1'),
      '[drone]: parameter seat must be >= 0, got -1'),
     ('drone: policy file with a duplicate key', 'astop_policy', 'drone',
