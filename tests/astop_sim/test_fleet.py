@@ -102,3 +102,9 @@ def test_unreadable_fleet_file(tmp_path):
 def test_value_colour_runs_from_blue_to_yellow():
     low, high = value_colour(1.0, 1.0, 3.0), value_colour(3.0, 1.0, 3.0)
     assert low[2] > high[2] and high[0] > low[0]
+
+
+@pytest.mark.parametrize('graph', ['fig3', 'fig5'])
+def test_shipped_fleet_files_stand_on_the_graphs_starts(repo_root, graph):
+    robots = load_fleet(repo_root / 'src' / 'astop_sim' / 'config' / f'crazyflies_{graph}.yaml')
+    assert seats_of(robots, load_graph(graph)) == {f'cf{k}': k for k in range(len(robots))}

@@ -253,6 +253,73 @@ def backend_fleet(graph: Graph, config: CrossplayConfig,
     return sorted(seats, key=seats.get), info.sim_time
 
 
+@dataclasses.dataclass
+class SessionProcess:
+    """One process of a session, as the runner and the launch file start it."""
+
+    name: str
+    """Its name (the node name, and the runner's log file)."""
+    package: str
+    """Package of its executable."""
+    executable: str
+    """Executable (ros2 run PACKAGE EXECUTABLE)."""
+    params: dict
+    """ROS parameters."""
+    remaps: dict = dataclasses.field(default_factory=dict)
+    """ROS remappings."""
+    params_files: list[str] = dataclasses.field(default_factory=list)
+    """ROS parameter files, after the parameters."""
+
+
+def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
+                      files: list[set[pathlib.Path]], sim_time: bool, out: pathlib.Path,
+                      schedule_file: pathlib.Path, results_file: pathlib.Path,
+                      bag_path: str = '', graph_arg: str = '') -> list[SessionProcess]:
+    """
+    Return the processes of one session, in start order (the referee last).
+
+    The PyBullet backend starts the world with the graph's fleet file, handed over as
+    Crazyswarm2's launch does (``out/crazyflie_server.params.yaml``, written here, with the
+    fleet itself in ``out/crazyflies.yaml``). Every node gets ``use_sim_time`` from the
+    backend.
+
+    :param drones: robot names by seat.
+    :param files: per seat, the policy files its drone may fly.
+    :param sim_time: whether the backend publishes /clock.
+    :param out: the session's folder.
+    :param bag_path: the recording's bag path ('' for none; with '{trial_id}' per trial).
+    :param graph_arg: the graph parameter of the nodes (default: the graph's name).
+    """
+    graph_arg = graph_arg or graph.name
+    command_mode, pose_source = config.modes
+    pybullet = config.backend == 'pybullet'
+    sim = {'use_sim_time': sim_time}
+    plan = []
+    if pybullet:
+        fleet = fleet_for_graph(graph, drones)
+        (out / 'crazyflies.yaml').write_text(dump_fleet(fleet))
+        params = out / 'crazyflie_server.params.yaml'
+        params.write_text(params_file(fleet, extra={
+            'graph': graph_arg, 'real_time_factor': float(config.real_time_factor)}))
+        plan.append(SessionProcess('world', 'astop_sim', 'world', {},
+                                   params_files=[str(params)]))
+    for seat, drone in enumerate(drones):
+        plan.append(SessionProcess(drone, 'astop_policy', 'drone', dict(
+            sim, drone=drone, seat=seat, command_mode=command_mode, pose_source=pose_source,
+            return_home=not pybullet, policy_files=[str(p) for p in sorted(files[seat])]),
+            {'__node': drone}))
+    if bag_path:
+        plan.append(SessionProcess('recorder', 'astop_sim', 'recorder', dict(
+            sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
+            split_by_trial='{trial_id}' in bag_path, storage=config.storage, drones=drones)))
+    plan.append(SessionProcess('referee', 'astop_sim', 'referee', dict(
+        sim, graph=graph_arg, drones=drones,
+        schedule_file=str(schedule_file), results_file=str(results_file),
+        trial_timeout=float(config.trial_timeout), bag_path=bag_path, reset=pybullet,
+        pose_source='poses' if config.pose_source == 'pose' else 'tf')))
+    return plan
+
+
 def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dict]:  # noqa: ANN001
     """
     Run every trial of one graph; return the referee's result rows.
@@ -280,47 +347,31 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
     schedule_file.write_text(yaml.safe_dump(
         [{k: e[k] for k in ('drones', 'seats', 'policy_ids')} for e in schedule]))
     results_file = out / 'results.jsonl'
-    command_mode, pose_source = config.modes
     pybullet = config.backend == 'pybullet'
     timeout_wall = 60.0 + len(schedule) * (config.trial_timeout + 10.0) * (
         1.0 if config.real_time_factor == 0 or not pybullet
         else max(1.0, 1.0 / config.real_time_factor))
     if not pybullet:
         timeout_wall += len(schedule) * 120.0  # flying back home between trials
+    bag_path = ''
+    if config.record != 'none':
+        bag_path = str(out / ('bags/trial_{trial_id}' if config.record == 'trial'
+                              else 'bags/session'))
+    plan = session_processes(graph, config, drones, files, sim_time, out, schedule_file,
+                             results_file, bag_path, graph_name)
     with ProcessGroup(out / 'logs', env) as group:
-        if pybullet:
-            fleet = fleet_for_graph(graph, drones)
-            (out / 'crazyflies.yaml').write_text(dump_fleet(fleet))
-            params = out / 'crazyflie_server.params.yaml'
-            params.write_text(params_file(fleet, extra={
-                'graph': graph_name, 'real_time_factor': float(config.real_time_factor)}))
-            group.start('world', [executable('astop_sim', 'world'), '--ros-args',
-                                  '--params-file', str(params)])
-        for seat, drone in enumerate(drones):
-            group.start(drone, [executable('astop_policy', 'drone')] + ros_args({
-                'drone': drone, 'seat': seat, 'command_mode': command_mode,
-                'pose_source': pose_source, 'return_home': not pybullet,
-                'policy_files': [str(p) for p in sorted(files[seat])]}, {'__node': drone}))
-        bag_path = ''
-        if config.record != 'none':
-            bag_path = str(out / ('bags/trial_{trial_id}' if config.record == 'trial'
-                                  else 'bags/session'))
-            group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args({
-                'use_sim_time': sim_time,
-                'output': bag_path.replace('/trial_{trial_id}', '/trial'),
-                'split_by_trial': config.record == 'trial', 'storage': config.storage,
-                'drones': drones}), grace=30.0)  # time to write what it holds and finish the bag
-            recorder = group.procs['recorder']
-            wait_for(lambda: 'recording ' in group.log('recorder') or recorder.poll() is not None,
-                     60.0, 'the recorder to subscribe')
-            if recorder.poll() is not None:
-                raise AstopError(f'recorder exited with code {recorder.returncode}: '
-                                 + group.log('recorder')[-2000:].strip())
-        group.start('referee', [executable('astop_sim', 'referee')] + ros_args({
-            'graph': graph_name, 'drones': drones, 'schedule_file': str(schedule_file),
-            'results_file': str(results_file), 'trial_timeout': float(config.trial_timeout),
-            'bag_path': bag_path, 'reset': pybullet,
-            'pose_source': 'poses' if config.pose_source == 'pose' else 'tf'}))
+        for proc in plan:
+            argv = [executable(proc.package, proc.executable)]
+            argv += ros_args(proc.params, proc.remaps)
+            argv += [arg for f in proc.params_files for arg in ('--params-file', f)]
+            group.start(proc.name, argv, **({'grace': 30.0} if proc.name == 'recorder' else {}))
+            if proc.name == 'recorder':  # it must subscribe before the first announcement
+                recorder = group.procs['recorder']
+                wait_for(lambda: 'recording ' in group.log('recorder')
+                         or recorder.poll() is not None, 60.0, 'the recorder to subscribe')
+                if recorder.poll() is not None:
+                    raise AstopError(f'recorder exited with code {recorder.returncode}: '
+                                     + group.log('recorder')[-2000:].strip())
         start = time.monotonic()
         last = 0
         while True:

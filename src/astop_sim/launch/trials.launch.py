@@ -1,0 +1,86 @@
+r"""
+Cross-play trials of one graph, for native ROS 2 installs (``ros2 launch``).
+
+    ros2 launch astop_sim trials.launch.py graph:=fig3 backend:=pybullet trials:=4
+    ros2 launch astop_sim trials.launch.py graph:=fig3 backend:=crazyswarm2 \\
+        crazyflies_yaml:=/path/to/crazyflies.yaml
+
+The same session as ``ros2 run astop_sim crossplay`` (:func:`astop_sim.crossplay.make_schedule`
+and :func:`astop_sim.crossplay.session_processes`, over the same fleet-file code): with
+``backend:=pybullet`` the PyBullet world (a Crazyswarm2 server) with the graph's fleet, one
+drone per seat and the referee; with ``backend:=crazyswarm2`` only the drones and the referee,
+against a Crazyswarm2 server started by Crazyswarm2's own launch (``ros2 launch crazyflie
+launch.py backend:=sim|cpp|cflib``) with the given crazyflies.yaml, whose robots must stand on
+the graph's start nodes. Nodes run on sim time with ``pybullet`` and with ``sim_time:=true``
+(Crazyswarm2's simulator). The schedule and results go to ``out`` (a new folder); the launch
+ends when the referee has scored the last trial.
+"""
+
+from astop_policy.core.graph import load_graph
+from astop_sim.crossplay import (BACKENDS, CrossplayConfig, make_output_dir, make_schedule,
+                                 session_processes)
+from astop_sim.fleet import load_fleet, seats_of
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.event_handlers import OnProcessExit
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+import numpy as np
+import yaml
+
+ARGUMENTS = (
+    ('graph', 'fig3', 'graph with pairings: fig3 or fig5'),
+    ('backend', 'pybullet', f'one of {BACKENDS}'),
+    ('trials', '4', 'trials per pairing'),
+    ('seed', '0', 'seed of the team draws'),
+    ('real_time_factor', '10.0', 'pybullet: sim seconds per wall second (0: as fast as possible)'),
+    ('crazyflies_yaml', '', 'crazyswarm2: the fleet file the Crazyswarm2 server was started with'),
+    ('sim_time', 'false', 'crazyswarm2: the server publishes /clock (its simulator)'),
+    ('command_mode', '', 'position, full_state or go_to (default: by backend)'),
+    ('policies', '', 'policy directory (default: ./policies, else the installed copy)'),
+    ('out', '', 'output folder, new (default: a new out/crossplay/<date>-<time>)'),
+)
+
+
+def _session(context, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+    """Return the session's nodes, from the launch arguments."""
+    value = {name: context.perform_substitution(LaunchConfiguration(name))
+             for name, _, _ in ARGUMENTS}
+    config = CrossplayConfig(graphs=(value['graph'],), trials=int(value['trials']),
+                             seed=int(value['seed']), policies=value['policies'],
+                             real_time_factor=float(value['real_time_factor']),
+                             backend=value['backend'], command_mode=value['command_mode'],
+                             out=value['out']).validate()
+    graph = load_graph(value['graph'])
+    if config.backend == 'pybullet':
+        drones, sim_time = [f'cf{k}' for k in range(graph.n_agents)], True
+    else:
+        if not value['crazyflies_yaml']:
+            raise RuntimeError('backend:=crazyswarm2 needs crazyflies_yaml:=<the fleet file of '
+                               'the running Crazyswarm2 server>')
+        seats = seats_of(load_fleet(value['crazyflies_yaml']), graph)
+        drones, sim_time = sorted(seats, key=seats.get), value['sim_time'] == 'true'
+    out = make_output_dir(config.out) / graph.name
+    out.mkdir(parents=True)
+    schedule, files = make_schedule(graph.name, config, drones,
+                                    np.random.default_rng([config.seed, graph.n_agents]))
+    schedule_file = out / 'schedule.yaml'
+    schedule_file.write_text(yaml.safe_dump(
+        [{k: e[k] for k in ('drones', 'seats', 'policy_ids')} for e in schedule]))
+    nodes = []
+    for proc in session_processes(graph, config, drones, files, sim_time, out, schedule_file,
+                                  out / 'results.jsonl', graph_arg=value['graph']):
+        nodes.append(Node(package=proc.package, executable=proc.executable, name=proc.name,
+                          parameters=[proc.params, *proc.params_files], output='screen',
+                          remappings=[(k, v) for k, v in proc.remaps.items()
+                                      if k != '__node']))
+    # The session ends with the referee's last trial: stop everything then.
+    return nodes + [RegisterEventHandler(OnProcessExit(target_action=nodes[-1],
+                                                       on_exit=[Shutdown()]))]
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Return the launch description: the arguments, then the session's nodes."""
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=text)
+         for name, default, text in ARGUMENTS] + [OpaqueFunction(function=_session)])
