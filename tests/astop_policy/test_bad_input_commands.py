@@ -13,8 +13,10 @@ import pytest
 
 SQUARE12 = ('nodes:\n'
             + ''.join(f'  - {{id: {i}, x: {i}, y: 0, start: true}}\n' for i in range(12))
-            + ''.join(f'  - {{id: {12 + i}, x: {i}, y: 1, value: 1}}\n' for i in range(12))
-            + 'edges: []\nagents: [' + ', '.join(map(str, range(12))) + ']\n')
+            + ''.join(f'  - {{id: {12 + i}, x: {i}, y: 1, value: 2}}\n' for i in range(12))
+            + 'edges:\n' + ''.join(f'  - {{from: {i}, to: {12 + i}}}\n' for i in range(12))
+            + ''.join(f'  - {{from: {12 + i}, to: {13 + i}}}\n' for i in range(11))
+            + 'agents: [' + ', '.join(map(str, range(12))) + ']\n')
 FILES = {
     'nonutf8.yaml': b'name: x\xff\n',
     'bomb.yaml': ('x: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\n'

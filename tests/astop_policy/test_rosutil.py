@@ -22,7 +22,7 @@ def test_overrides_of_the_declared_type_are_accepted(name, value):
 def test_the_shipped_parameters_file_is_accepted(repo_root):
     path = str(repo_root / 'src/astop_sim/config/world.yaml')
     files = _params_files(['world', '--ros-args', '--params-file', path])
-    assert files[path]['world']['ros__parameters']['graph'] == 'fig5'
+    assert files[path]['crazyflie_server']['ros__parameters']['graph'] == 'fig5'
 
 
 def test_params_files_outside_the_ros_arguments_are_not_read():

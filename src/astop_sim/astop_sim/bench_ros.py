@@ -1,13 +1,15 @@
 """
 Benchmarks that need ROS: the world node as it runs in a trial, and trials per minute.
 
-``bench world`` starts the real world node (``ros2 run astop_sim world``) as fast as it can
-run (``real_time_factor:=0``) with N drones, and a pilot node in this process streams every
-drone's setpoints at 20 Hz of sim time (as N drone nodes do in a trial: take off to 1 m, then
-fly a 1.5 m square). The world publishes /clock, /poses and every /<drone>/pose at 100 Hz of
-sim time. The figure is the real-time factor over a window after take-off, from the /clock
-stamps the pilot receives against wall time, with the share of the expected /poses frames
-that arrived.
+``bench world`` starts the real world node (``ros2 run astop_sim world``, a Crazyswarm2
+server backed by PyBullet) as fast as it can run (``real_time_factor:=0``) with N robots, and
+a pilot node in this process flies them as a crazyflie_py script would: ``all/takeoff`` to
+1 m, then a 1.5 m square of relative ``go_to`` per robot. The server publishes /clock, /poses
+and /tf at 100 Hz, every <name>/pose at 50 Hz and every <name>/status at 10 Hz of sim time.
+The figures are the real-time factor over a window after take-off (the /clock stamps the
+pilot receives against wall time), sim seconds per CPU second of the world process (the
+measure of Crazyswarm2's own simulator in the shared notes, beside which it is put), and the
+share of the expected /poses frames that arrived.
 
 ``bench trials`` runs the cross-play runner on the two-drone fig3 graph and reports trials per
 minute of wall time (world, two drone processes and the referee on this machine).
@@ -49,43 +51,58 @@ def bench_graph(n: int, directory: pathlib.Path) -> pathlib.Path:
     return path
 
 
-def _world_rtf(n: int, window: float, domain: int, log_dir: pathlib.Path) -> tuple[float, float]:
+def _cpu_seconds(pid: int) -> float:
+    """Return the CPU time (user + system) a process has used, s (Linux /proc)."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _world_rtf(n: int, window: float, domain: int,
+               log_dir: pathlib.Path) -> tuple[float, float, float]:
+    """
+    Run the world with ``n`` robots flying squares; return its speed.
+
+    :returns: real-time factor (sim s per wall s), sim s per CPU second of the world process,
+        and the share of the expected /poses frames that the pilot received.
+    """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from astop_policy.core.graph import load_graph
-    from crazyflie_interfaces.msg import Position
+    from builtin_interfaces.msg import Duration
+    from crazyflie_interfaces.srv import GoTo, Takeoff
+    from geometry_msgs.msg import Point
     from motion_capture_tracking_interfaces.msg import NamedPoseArray
-    from astop_policy.rosutil import POSE_QOS, SETPOINT_QOS
+    from astop_policy.rosutil import POSE_QOS
     from astop_sim.processes import ProcessGroup, executable, ros_args
 
     graph_file = bench_graph(n, log_dir)
-    graph = load_graph(graph_file)
     names = [f'cf{i}' for i in range(n)]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with ProcessGroup(log_dir / f'world-{n}', env) as group:
-        group.start('world', [executable('astop_sim', 'world')] + ros_args(
-            {'graph': str(graph_file), 'drones': names, 'real_time_factor': 0.0,
-             'geofence_margin': 3.0}))
+        world = group.start('world', [executable('astop_sim', 'world')] + ros_args(
+            {'graph': str(graph_file), 'real_time_factor': 0.0, 'geofence_margin': 3.0}))
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain)
         node = rclpy.create_node('bench_pilot', context=context)
-        pubs = [node.create_publisher(Position, f'/{d}/cmd_position', SETPOINT_QOS)
-                for d in names]
+        takeoff = node.create_client(Takeoff, '/all/takeoff')
+        go_tos = [node.create_client(GoTo, f'/{d}/go_to') for d in names]
         samples: list[tuple[float, float]] = []
         frames = [0]
-        last_sent = [-1.0]
-        starts = [(graph.node[s].x, graph.node[s].y) for s in graph.agents[:n]]
+        legs = [-1]
 
         def on_clock(msg: Clock) -> None:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
             samples.append((time.monotonic(), t))
-            if t - last_sent[0] >= 0.05:
-                last_sent[0] = t
-                leg = SQUARE[int(max(0.0, t - 3.0) / 4.0) % len(SQUARE)]
-                for (x, y), pub in zip(starts, pubs):
-                    pub.publish(Position(x=x + leg[0], y=y + leg[1], z=1.0, yaw=0.0))
+            leg = int((t - 3.0) // 4.0) if t >= 3.0 else -1
+            if leg > legs[0]:  # a new 1.5 m leg of the square every 4 s, a 3 s go_to each
+                legs[0] = leg
+                a, b = SQUARE[leg % len(SQUARE)], SQUARE[(leg + 1) % len(SQUARE)]
+                goal = Point(x=b[0] - a[0], y=b[1] - a[1], z=0.0)
+                for client in go_tos:
+                    client.call_async(GoTo.Request(relative=True, goal=goal,
+                                                   duration=Duration(sec=3)))
 
         def on_poses(msg: NamedPoseArray) -> None:
             frames[0] += 1
@@ -97,34 +114,42 @@ def _world_rtf(n: int, window: float, domain: int, log_dir: pathlib.Path) -> tup
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         try:
+            if not takeoff.wait_for_service(timeout_sec=60.0):
+                raise RuntimeError(f'no /all/takeoff within 60 s:\n{group.log("world")}')
+            takeoff.call_async(Takeoff.Request(height=1.0, duration=Duration(sec=2)))
             deadline = time.monotonic() + 60
             while (not samples or samples[-1][1] < 3.0) and time.monotonic() < deadline:
                 time.sleep(0.05)
             if not samples:
                 raise RuntimeError(f'no /clock from the world within 60 s:\n{group.log("world")}')
             wall0, sim0 = samples[-1]
-            frames0 = frames[0]
+            cpu0, frames0 = _cpu_seconds(world.pid), frames[0]
             time.sleep(window)
             wall1, sim1 = samples[-1]
-            got = frames[0] - frames0
+            cpu1, got = _cpu_seconds(world.pid), frames[0] - frames0
         finally:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
             rclpy.shutdown(context=context)
             spinner.join(timeout=2.0)
-    rtf = (sim1 - sim0) / (wall1 - wall0)
     expected = (sim1 - sim0) * 100.0
-    return rtf, got / expected if expected > 0 else float('nan')
+    return ((sim1 - sim0) / (wall1 - wall0), (sim1 - sim0) / max(cpu1 - cpu0, 1e-9),
+            got / expected if expected > 0 else float('nan'))
 
 
 def configure_world(parser: argparse.ArgumentParser) -> None:
     """Options of ``bench world``."""
-    parser.add_argument('--drones', type=int, nargs='+', default=[1, 2, 3, 5, 10],
-                        help='drone counts (default: 1 2 3 5 10)')
+    parser.add_argument('--drones', type=int, nargs='+', default=[1, 2, 3, 8, 10],
+                        help='robot counts (default: 1 2 3 8 10)')
     parser.add_argument('--window', type=float, default=8.0,
                         help='wall seconds measured per run (default: 8)')
     parser.add_argument('--repeats', type=int, default=3, help='runs per count (default: 3)')
     parser.add_argument('--domain-id', type=int, default=91, help='ROS_DOMAIN_ID (default: 91)')
+
+
+#: Crazyswarm2's own simulator (crazyflie_sim), measured on this kind of machine: sim seconds
+#: per CPU second, by robots (shared/crazyswarm2-interfaces.md).
+CRAZYSWARM2_SIM = {1: 0.7, 2: 0.4, 8: 0.1}
 
 
 def run_world(args: argparse.Namespace) -> int:
@@ -133,21 +158,28 @@ def run_world(args: argparse.Namespace) -> int:
 
     info = machine_info()
     print(f'machine: {info}')
-    print('World node as in a trial: 240 Hz physics, 100 Hz position control, /clock, /poses '
-          'and every /<drone>/pose at 100 Hz of sim time, setpoints streamed at 20 Hz of sim '
-          f'time per drone; real_time_factor:=0; median of {args.repeats} runs of '
-          f'{args.window:g} s wall')
-    print(f'  {"drones":>6} {"real-time factor":>17} {"/poses frames received":>23} '
-          f'{"target":>7}')
+    print('The PyBullet Crazyswarm2 server (the world node) flying N robots with high-level '
+          'commands (all/takeoff, then a 1.5 m square of relative go_to), as fast as it can '
+          '(real_time_factor:=0): 240 Hz physics, 100 Hz position control, /clock, /poses and '
+          '/tf at 100 Hz, every <name>/pose at 50 Hz and <name>/status at 10 Hz of sim time; '
+          f'median of {args.repeats} runs of {args.window:g} s wall')
+    print(f'  {"robots":>6} {"real-time factor":>17} {"target":>7} {"sim s / CPU s":>14} '
+          f'{"x crazyflie_sim":>16} {"/poses received":>16}')
     targets = {3: 10.0, 10: 4.0}
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.drones:
             runs = [_world_rtf(n, args.window, args.domain_id, pathlib.Path(tmp))
                     for _ in range(args.repeats)]
             rtf = statistics.median(r[0] for r in runs)
-            share = statistics.median(r[1] for r in runs)
+            per_cpu = statistics.median(r[1] for r in runs)
+            share = statistics.median(r[2] for r in runs)
             target = f'{targets[n]:g}x' if n in targets else '-'
-            print(f'  {n:>6} {rtf:>16.1f}x {100 * share:>22.1f}% {target:>7}', flush=True)
+            versus = (f'{per_cpu / CRAZYSWARM2_SIM[n]:.0f}x (>= 30x)' if n in CRAZYSWARM2_SIM
+                      else '-')
+            print(f'  {n:>6} {rtf:>16.1f}x {target:>7} {per_cpu:>14.1f} {versus:>16} '
+                  f'{100 * share:>15.1f}%', flush=True)
+    print('  crazyflie_sim (Crazyswarm2 f6154e2, as measured on this kind of machine): '
+          + ', '.join(f'{v:g} sim s / CPU s with {k}' for k, v in CRAZYSWARM2_SIM.items()))
     return 0
 
 

@@ -55,6 +55,7 @@ from astop_sim.physics.errors import CommandRefused, PhysicsError
 from astop_sim.physics.geofence import check_setpoint
 from astop_sim.physics.planner import Piece
 from astop_sim.physics.world import EdgeMarker, LocationMarker, World, WorldConfig
+from astop_sim.wire import CdrTemplate
 from builtin_interfaces.msg import Duration, Time
 from crazyflie_interfaces.msg import FullState, Position, Status
 from crazyflie_interfaces.srv import (Arm, GoTo, Land, NotifySetpointsStop, StartTrajectory,
@@ -198,6 +199,7 @@ class WorldNode(Node):
         self.holds = 0
         self.held_wall = 0.0
         self.rejected = [0] * n
+        self._yaws = np.zeros(n)
         self.stale = [0] * n
         self.cutoff = [0.0] * n
         self.pose_period = 1.0 / p['pose_rate']
@@ -232,16 +234,7 @@ class WorldNode(Node):
             self._serve(prefix, indices)
         self.create_service(ResetWorld, RESET_SERVICE, self.on_reset)
         self._add_scene_markers()
-        self._pose_msgs = [PoseStamped() for _ in self.names]
-        for m in self._pose_msgs:
-            m.header.frame_id = FRAME_ID
-        self._array = NamedPoseArray()
-        self._array.header.frame_id = FRAME_ID
-        self._array.poses = [NamedPose(name=name) for name in self.names]
-        self._tf = TFMessage(transforms=[TransformStamped() for _ in self.names])
-        for t, name in zip(self._tf.transforms, self.names):
-            t.header.frame_id = FRAME_ID
-            t.child_frame_id = name
+        self._templates()
         self._status = [Status() for _ in self.names]
         for s, name in zip(self._status, self.names):
             s.header.frame_id = name
@@ -460,9 +453,12 @@ class WorldNode(Node):
             calls, self.pending_calls = self.pending_calls, []
         now = world.time
         states = world.states()
-        q = states.quaternions
-        yaws = np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]),
-                          1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+        yaws = self._yaws
+        if calls:  # only commands start from the measured yaw
+            q = states.quaternions
+            yaws = np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]),
+                              1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+            self._yaws = yaws
         cmd.observe(states.positions, states.velocities, yaws, world.motors_on)
         log = self.get_logger()
         # Setpoints first: a client sends notify_setpoints_stop after its last setpoint.
@@ -557,36 +553,42 @@ class WorldNode(Node):
                 'of wall time, going on (the firmware decides)')
         return held
 
+    def _templates(self) -> None:
+        """Pre-serialized per-frame messages (:mod:`astop_sim.wire`): only numbers change."""
+        axes = [f'position.{a}' for a in 'xyz'] + [f'orientation.{a}' for a in 'xyzw']
+        self._clock_t = CdrTemplate(Clock(), stamps=['clock'])
+        pose = PoseStamped()
+        pose.header.frame_id = FRAME_ID
+        self._pose_t = CdrTemplate(pose, [f'pose.{a}' for a in axes], ['header.stamp'])
+        array = NamedPoseArray(poses=[NamedPose(name=name) for name in self.names])
+        array.header.frame_id = FRAME_ID
+        self._poses_t = CdrTemplate(array, [f'poses.{i}.pose.{a}' for i in range(len(self.names))
+                                            for a in axes], ['header.stamp'])
+        tf = TFMessage(transforms=[TransformStamped(child_frame_id=n) for n in self.names])
+        for t in tf.transforms:
+            t.header.frame_id = FRAME_ID
+        tf_axes = [f'translation.{a}' for a in 'xyz'] + [f'rotation.{a}' for a in 'xyzw']
+        self._tf_t = CdrTemplate(tf, [f'transforms.{i}.transform.{a}'
+                                      for i in range(len(self.names)) for a in tf_axes],
+                                 [f'transforms.{i}.header.stamp' for i in range(len(self.names))])
+
     def _publish_frame(self) -> None:
         now = self.world.time
-        stamp = _stamp(now)
-        self.clock_pub.publish(Clock(clock=stamp))
+        sec = int(math.floor(now))
+        nsec = int(round((now - sec) * 1e9)) % 1_000_000_000
+        self.clock_pub.publish(self._clock_t.write((), sec, nsec))
         positions, quats = self.world.poses(self.p['mocap_noise'], self.p['mocap_noise_rot'],
                                             self.rng)
-        robot_poses = self.frames % self.robot_pose_every == 0
+        values = np.concatenate([positions, quats], axis=1)  # x y z qx qy qz qw per robot
+        flat = values.ravel().tolist()
+        if self.frames % self.robot_pose_every == 0:
+            for i, row in enumerate(values.tolist()):
+                self.pose_pubs[i].publish(self._pose_t.write(row, sec, nsec))
         self.frames += 1
-        self._array.header.stamp = stamp
-        transforms = self._tf.transforms
-        for i, (pos, q) in enumerate(zip(positions.tolist(), quats.tolist())):
-            msg = self._pose_msgs[i]
-            msg.header.stamp = stamp
-            pose = msg.pose
-            pose.position.x, pose.position.y, pose.position.z = pos
-            o = pose.orientation
-            o.x, o.y, o.z, o.w = q
-            self._array.poses[i].pose = pose
-            if robot_poses:
-                self.pose_pubs[i].publish(msg)
-            if self.tf_pub is not None:
-                t = transforms[i]
-                t.header.stamp = stamp
-                tr, r = t.transform.translation, t.transform.rotation
-                tr.x, tr.y, tr.z = pos
-                r.x, r.y, r.z, r.w = q
         if self.poses_pub is not None:
-            self.poses_pub.publish(self._array)
+            self.poses_pub.publish(self._poses_t.write(flat, sec, nsec))
         if self.tf_pub is not None:
-            self.tf_pub.publish(self._tf)
+            self.tf_pub.publish(self._tf_t.write(flat, sec, nsec))
         for event in self.world.pop_contacts():
             # One event per contact episode: a pair touching again within CONTACT_GAP of its
             # last touch (resting drones jitter in and out of contact) is the same contact.

@@ -44,10 +44,12 @@ def tiny(old: str, new: str) -> str:
 
 
 def square(n: int) -> str:
-    """Return a graph file of n starts and n locations (no edges: size is checked first)."""
+    """Return a valid graph file: n starts above a chain of n locations, one edge each."""
     nodes = [f'  - {{id: {i}, x: {i}, y: 0, start: true}}' for i in range(n)]
-    nodes += [f'  - {{id: {n + i}, x: {i}, y: 1, value: 1}}' for i in range(n)]
-    return ('nodes:\n' + '\n'.join(nodes) + '\nedges: []\nagents: ['
+    nodes += [f'  - {{id: {n + i}, x: {i}, y: 1, value: 2}}' for i in range(n)]
+    edges = [f'  - {{from: {i}, to: {n + i}}}' for i in range(n)]
+    edges += [f'  - {{from: {n + i}, to: {n + i + 1}}}' for i in range(n - 1)]
+    return ('nodes:\n' + '\n'.join(nodes) + '\nedges:\n' + '\n'.join(edges) + '\nagents: ['
             + ', '.join(map(str, range(n))) + ']\n')
 
 
@@ -96,9 +98,6 @@ GRAPH_FILES = [
     ('graph name that is a path', tiny('name: tiny', 'name: ../x'),
      "{f}: 'name' must be 1 to 64 letters, digits, '_', '-' or '.' (it names policy files), "
      "got '../x'"),
-    ('12 robots on 12 locations (64.9 TiB of payoff)', square(12),
-     '{f}: 12 agents on 12 locations make 12^12 = 8916100448256 joint actions, more than the '
-     'limit of 16777216 (2^24) a game can be trained with'),
     ('file over 4 MiB', TINY + '#' * 4 * 2**20,
      '{f}: graph file of 4194569 bytes is larger than the limit of 4194304 bytes'),
     ('more than 200000 YAML nodes', 'description: [' + '0,' * 200_001 + ']\n' + TINY,
@@ -259,3 +258,17 @@ def test_policy_file(tmp_path, policy_text, change, expected):
     path.write_bytes(change(policy_text).encode('utf-8', 'surrogateescape'))
     with pytest.raises(PolicyFileError, match='^' + re.escape(expected.format(f=path)) + '$'):
         load_policy(path)
+
+
+def test_a_game_too_big_to_build_is_refused_before_allocating(tmp_path):
+    """12 robots on 12 locations: the payoff would take 64.9 TiB; the graph itself is fine."""
+    from astop_policy.core.game import LocationGame
+    from astop_policy.core.graph import load_graph
+
+    path = tmp_path / 'g.yaml'
+    path.write_text(square(12))
+    graph = load_graph(path)
+    with pytest.raises(GraphError, match='^' + re.escape(
+            f'{path}: 12 agents on 12 locations make 12^12 = 8916100448256 joint actions, more '
+            'than the limit of 16777216 (2^24) a game can be trained with') + '$'):
+        LocationGame(graph)

@@ -20,7 +20,7 @@ from typing import Any, Mapping, Sequence
 
 from astop_policy.core.datafile import brief
 from astop_policy.core.errors import GameError
-from astop_policy.core.graph import Graph
+from astop_policy.core.graph import check_game_size, Graph
 import numpy as np
 
 #: Two rewards closer than this (relative to the game's largest absolute reward) are equal:
@@ -181,6 +181,7 @@ class LocationGame(Game):
     """
 
     def __init__(self, graph: Graph) -> None:
+        check_game_size(graph.n_agents, len(graph.locations), graph.source)
         self.graph = graph
         u = graph.utilities
         n, m = u.shape

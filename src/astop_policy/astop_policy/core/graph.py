@@ -272,7 +272,10 @@ def _check_item(source: str, where: str, item: Any, fields: set[str], kind: str)
 
 def check_game_size(n_agents: int, n_locations: int, source: str = '<graph>') -> None:
     """
-    Refuse a graph too big to train, before anything of its size is allocated.
+    Refuse a game too big to build or train, before anything of its size is allocated.
+
+    A graph itself may be bigger (the world flies it, nothing enumerates its joint actions);
+    its game is built by :class:`~astop_policy.core.game.LocationGame`, which calls this.
 
     :param n_agents: seats (robots).
     :param n_locations: locations.
@@ -391,7 +394,6 @@ def graph_from_dict(data: Any, source: str = '<dict>') -> Graph:
     if len(locations) < len(agents):
         raise _fail(source, f'{len(agents)} agents but only {len(locations)} locations: '
                             'every joint action would put two robots on one location')
-    check_game_size(len(agents), len(locations), source)
 
     symmetries: list[dict[int, int]] = []
     raw_syms = data.get('symmetries') or []
