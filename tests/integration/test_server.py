@@ -147,12 +147,18 @@ def test_figure_eight_trajectory_is_tracked(cf):
     assert rms < 0.01 and err.max() < 0.03, err.round(3).tolist()
 
 
-def test_streaming_that_stops_without_notify_crashes_the_drone(cf, server):
-    robot = _fly_up(cf, 'cf2')
-    x, y = STARTS[2]
+def _stream_hover(cf, name):
+    """Take off, then stream 1 s of cmd_position on the spot (low-level setpoints in control)."""
+    robot = _fly_up(cf, name)
+    x, y, _ = robot.initial_position
     for _ in range(20):
         robot.cmd_position((x, y, 1.0))
         cf.sleep(0.05)
+    return robot
+
+
+def test_streaming_that_stops_without_notify_crashes_the_drone(cf, server):
+    robot = _stream_hover(cf, 'cf2')
     cf.wait_until(lambda: robot.position[2] < 0.1, 4.0, 'the drone to fall')
     cf.wait_until(lambda: robot.status.supervisor_info & Status.SUPERVISOR_INFO_IS_LOCKED, 1.0,
                   'IS_LOCKED')
@@ -161,11 +167,8 @@ def test_streaming_that_stops_without_notify_crashes_the_drone(cf, server):
 
 
 def test_notify_setpoints_stop_then_land_lands(cf, server):
-    robot = _fly_up(cf, 'cf2')
+    robot = _stream_hover(cf, 'cf2')
     x, y = STARTS[2]
-    for _ in range(20):
-        robot.cmd_position((x, y, 1.0))
-        cf.sleep(0.05)
     robot.notify_setpoints_stop(100)
     robot.land(0.04, 2.0)
     cf.wait_until(lambda: near(robot, (x, y, 0.04)), 3.0, 'land after notify')

@@ -343,10 +343,7 @@ class WorldNode(Node):
             yaw, duration, relative = float(request.yaw), _seconds(request.duration), \
                 bool(request.relative)
             if prefix == 'all' and not relative:
-                self.get_logger().error(f'{label}: an absolute go_to to every robot is refused '
-                                        "(Crazyswarm2's server broadcasts go_to relative); call "
-                                        "each robot's go_to, or set relative")
-                return response
+                return self._absolute_broadcast(label, 'go_to', response)
             calls = [(i, lambda now, i: cmd.go_to(i, now, goal, yaw, duration, relative))
                      for i in self._targets(label, indices, mask)]
         elif kind == 'upload_trajectory':
@@ -363,10 +360,7 @@ class WorldNode(Node):
             tid, scale = int(request.trajectory_id), float(request.timescale)
             rev, relative = bool(request.reversed), bool(request.relative)
             if prefix == 'all' and not relative:
-                self.get_logger().error(f'{label}: an absolute trajectory start to every robot '
-                                        "is refused (Crazyswarm2's server broadcasts it "
-                                        'relative); set relative')
-                return response
+                return self._absolute_broadcast(label, 'start_trajectory', response)
             calls = [(i, lambda now, i: cmd.start_trajectory(i, now, tid, scale, rev, relative))
                      for i in self._targets(label, indices, mask)]
         elif kind == 'notify_setpoints_stop':
@@ -384,6 +378,13 @@ class WorldNode(Node):
             self.pending_calls += [(f'{label} ({self.names[i]})' if prefix == 'all' else label,
                                     kind, i, fn) for i, fn in calls]
             self.arrived.notify_all()
+        return response
+
+    def _absolute_broadcast(self, label: str, what: str, response: Any) -> Any:  # noqa: ANN401
+        """Refuse an absolute all/ go_to or start_trajectory (Crazyswarm2 sends them relative)."""
+        self.get_logger().error(f'{label}: an absolute {what} to every robot is refused '
+                                "(Crazyswarm2's server broadcasts it relative); call each "
+                                f"robot's {what}, or set relative")
         return response
 
     def on_reset(self, request: ResetWorld.Request,
