@@ -18,8 +18,10 @@ crazyflie_py/crazyflie_py/crazyflie.py), with bounded waits where crazyflie_py w
    array) and ``robots.<name>.uri`` (a string whose last two characters are hex digits);
    publishers ``cmd_full_state``, ``cmd_position``, ``cmd_hover`` (depth 1).
 
-Commands are fire-and-forget ``call_async`` (upload_trajectory waits for its answer), and the
-time helper sleeps on ROS time (sim time with ``use_sim_time``), spinning meanwhile.
+Commands are fire-and-forget ``call_async`` as in crazyflie_py (upload_trajectory waits for its
+answer; the others return their future, so that a test can time a move from the server's
+answer), and the time helper sleeps on ROS time (sim time with ``use_sim_time``),
+spinning meanwhile.
 """
 
 from __future__ import annotations
@@ -92,6 +94,18 @@ class Robot:
     def _on_pose(self, msg: PoseStamped) -> None:
         self.pose = msg
 
+    def pose_time(self) -> float:
+        """Return the stamp of the latest pose, s (-inf before the first)."""
+        if self.pose is None:
+            return -math.inf
+        return self.pose.header.stamp.sec + self.pose.header.stamp.nanosec * 1e-9
+
+    def status_time(self) -> float:
+        """Return the stamp of the latest status, s (-inf before the first)."""
+        if self.status is None:
+            return -math.inf
+        return self.status.header.stamp.sec + self.status.header.stamp.nanosec * 1e-9
+
     @property
     def position(self) -> tuple[float, float, float] | None:
         """Return the latest pose's position, m."""
@@ -100,33 +114,33 @@ class Robot:
         p = self.pose.pose.position
         return (p.x, p.y, p.z)
 
-    def takeoff(self, height: float, duration: float, group_mask: int = 0) -> None:
+    def takeoff(self, height: float, duration: float, group_mask: int = 0):  # noqa: ANN201
         """Take off, as crazyflie_py's ``takeoff`` (targetHeight, duration, groupMask)."""
-        self.clients['takeoff'].call_async(Takeoff.Request(
+        return self.clients['takeoff'].call_async(Takeoff.Request(
             group_mask=group_mask, height=float(height), duration=_duration(duration)))
 
-    def land(self, height: float, duration: float, group_mask: int = 0) -> None:
+    def land(self, height: float, duration: float, group_mask: int = 0):  # noqa: ANN201
         """Land, as crazyflie_py's ``land`` (targetHeight, duration, groupMask)."""
-        self.clients['land'].call_async(Land.Request(
+        return self.clients['land'].call_async(Land.Request(
             group_mask=group_mask, height=float(height), duration=_duration(duration)))
 
     def go_to(self, goal: Sequence[float], yaw: float, duration: float, relative: bool = False,
-              group_mask: int = 0) -> None:
+              group_mask: int = 0):  # noqa: ANN201
         """As crazyflie_py's ``goTo(goal, yaw, duration, relative, groupMask)``."""
-        self.clients['go_to'].call_async(GoTo.Request(
+        return self.clients['go_to'].call_async(GoTo.Request(
             group_mask=group_mask, relative=relative,
             goal=Point(x=float(goal[0]), y=float(goal[1]), z=float(goal[2])), yaw=float(yaw),
             duration=_duration(duration)))
 
     def notify_setpoints_stop(self, remain_valid_millisecs: int = 100,
-                              group_mask: int = 0) -> None:
+                              group_mask: int = 0):  # noqa: ANN201
         """As crazyflie_py's ``notifySetpointsStop``."""
-        self.clients['notify_setpoints_stop'].call_async(NotifySetpointsStop.Request(
+        return self.clients['notify_setpoints_stop'].call_async(NotifySetpointsStop.Request(
             group_mask=group_mask, remain_valid_millisecs=remain_valid_millisecs))
 
-    def emergency(self) -> None:
+    def emergency(self):  # noqa: ANN201
         """Stop the motors, as crazyflie_py's ``emergency``."""
-        self.clients['emergency'].call_async(Empty.Request())
+        return self.clients['emergency'].call_async(Empty.Request())
 
     def arm(self, on: bool = True) -> None:
         """Arm or disarm, as crazyflie_py's ``arm``."""
@@ -220,9 +234,9 @@ class CrazyflieAPI:
         msg = ParameterMsg(name=name, value=ParameterValue(type=kind, integer_value=int(value)))
         return self.call(self.set_params, SetParameters.Request(parameters=[msg])).results
 
-    def all_takeoff(self, height: float, duration: float, group_mask: int = 0) -> None:
+    def all_takeoff(self, height: float, duration: float, group_mask: int = 0):  # noqa: ANN201
         """As ``CrazyflieServer.takeoff``."""
-        self.all['takeoff'].call_async(Takeoff.Request(
+        return self.all['takeoff'].call_async(Takeoff.Request(
             group_mask=group_mask, height=float(height), duration=_duration(duration)))
 
     def all_go_to(self, goal: Sequence[float], yaw: float, duration: float,
@@ -250,15 +264,23 @@ class CrazyflieAPI:
                                      f'{wall_limit:g} s of wall time')
             self.executor.spin_once(timeout_sec=0.01)
 
-    def wait_until(self, predicate, sim_limit: float, what: str) -> float:  # noqa: ANN001
-        """Spin until ``predicate()`` holds; return the ROS time it took (bounded)."""
+    def wait_until(self, predicate, sim_limit: float, what: str,  # noqa: ANN001
+                   observed=None) -> float:  # noqa: ANN001
+        """
+        Spin until ``predicate()`` holds; return the ROS time it took (bounded).
+
+        :param observed: returns the stamp (ROS time, s) of the state ``predicate`` looks at,
+            e.g. the latest pose's: then the time is the server's, and a client that reads its
+            topics late on a loaded machine does not miss a deadline the server met.
+        """
         start = self.time()
+        now = observed if observed is not None else self.time
         deadline = time.monotonic() + 120.0
         while not predicate():
-            if self.time() - start > sim_limit or time.monotonic() > deadline:
+            if now() - start > sim_limit or time.monotonic() > deadline:
                 raise AssertionError(f'{what}: not within {sim_limit:g} s of ROS time')
             self.executor.spin_once(timeout_sec=0.01)
-        return self.time() - start
+        return now() - start
 
     def close(self) -> None:
         """Destroy the node and shut its context down."""

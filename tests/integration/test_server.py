@@ -78,10 +78,19 @@ def test_the_client_finds_the_robots_and_reads_their_parameters(cf):
     assert 'cf0.params.hlCommander.groupmask' in cf.param_names
 
 
+def _answered(cf, future, what):
+    cf.wait_until(future.done, 10.0, f'{what}: the server to answer')
+
+
 def _move(cf, robot, command, point, duration, what):
-    """Command a planned move; it must reach ``point`` within its duration + 1 s of sim time."""
-    command()
-    took = cf.wait_until(lambda: near(robot, point), duration + 1.0, what)
+    """
+    Command a planned move; it must reach ``point`` within its duration + 1 s of sim time.
+
+    The time runs from the server's answer (it answers as it queues the command), not from
+    the call: on a loaded machine the request alone can take a second of sim time to arrive.
+    """
+    _answered(cf, command(), what)
+    took = cf.wait_until(lambda: near(robot, point), duration + 1.0, what, robot.pose_time)
     cf.sleep(max(0.0, duration - took) + 0.1)  # let the plan end before the next command
 
 
@@ -97,7 +106,8 @@ def test_takeoff_go_to_and_land_reach_their_points_within_duration_plus_1_s(cf):
     # 1 m/s per axis, as the firmware's: 1.16 m down takes 3 s.
     _move(cf, robot, lambda: robot.land(0.04, 3.0), (x + 0.5, y + 0.5, 0.04), 3.0, 'land')
     cf.wait_until(lambda: robot.status is not None and not robot.status.supervisor_info
-                  & Status.SUPERVISOR_INFO_IS_FLYING, 2.0, 'IS_FLYING cleared after landing')
+                  & Status.SUPERVISOR_INFO_IS_FLYING, 2.0, 'IS_FLYING cleared after landing',
+                  robot.status_time)
 
 
 DURATION = 10.0
@@ -159,9 +169,9 @@ def _stream_hover(cf, name):
 
 def test_streaming_that_stops_without_notify_crashes_the_drone(cf, server):
     robot = _stream_hover(cf, 'cf2')
-    cf.wait_until(lambda: robot.position[2] < 0.1, 4.0, 'the drone to fall')
+    cf.wait_until(lambda: robot.position[2] < 0.1, 4.0, 'the drone to fall', robot.pose_time)
     cf.wait_until(lambda: robot.status.supervisor_info & Status.SUPERVISOR_INFO_IS_LOCKED, 1.0,
-                  'IS_LOCKED')
+                  'IS_LOCKED', robot.status_time)
     assert not robot.status.supervisor_info & Status.SUPERVISOR_INFO_IS_FLYING
     assert 'cf2: motors off (commander watchdog: no setpoint for 2 s)' in _world_log(server)
 
@@ -170,8 +180,8 @@ def test_notify_setpoints_stop_then_land_lands(cf, server):
     robot = _stream_hover(cf, 'cf2')
     x, y = STARTS[2]
     robot.notify_setpoints_stop(100)
-    robot.land(0.04, 2.0)
-    cf.wait_until(lambda: near(robot, (x, y, 0.04)), 3.0, 'land after notify')
+    _answered(cf, robot.land(0.04, 2.0), 'land')
+    cf.wait_until(lambda: near(robot, (x, y, 0.04)), 3.0, 'land after notify', robot.pose_time)
     cf.sleep(2.5)
     assert not robot.status.supervisor_info & Status.SUPERVISOR_INFO_IS_LOCKED
     assert 'motors off' not in _world_log(server)
@@ -179,19 +189,19 @@ def test_notify_setpoints_stop_then_land_lands(cf, server):
 
 def test_emergency_cuts_the_motors_and_locks(cf):
     robot = _fly_up(cf, 'cf0')
-    robot.emergency()
-    cf.wait_until(lambda: robot.position[2] < 0.1, 2.0, 'the drone to fall')
+    _answered(cf, robot.emergency(), 'emergency')
+    cf.wait_until(lambda: robot.position[2] < 0.1, 2.0, 'the drone to fall', robot.pose_time)
     cf.wait_until(lambda: robot.status.supervisor_info & Status.SUPERVISOR_INFO_IS_LOCKED, 1.0,
-                  'IS_LOCKED')
+                  'IS_LOCKED', robot.status_time)
 
 
 def test_group_masks_address_robots_as_the_firmware(cf):
     cf.robots['cf2'].set_group_mask(2)
     try:
-        cf.all_takeoff(1.0, 2.0, group_mask=2)
+        _answered(cf, cf.all_takeoff(1.0, 2.0, group_mask=2), 'all/takeoff')
         robot = cf.robots['cf2']
         x, y = STARTS[2]
-        cf.wait_until(lambda: near(robot, (x, y, 1.0)), 3.0, 'cf2 up')
+        cf.wait_until(lambda: near(robot, (x, y, 1.0)), 3.0, 'cf2 up', robot.pose_time)
         assert cf.robots['cf0'].position[2] < 0.05 and cf.robots['cf1'].position[2] < 0.05
     finally:
         cf.robots['cf2'].set_group_mask(0)
