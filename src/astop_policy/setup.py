@@ -6,8 +6,6 @@ import os
 from setuptools import find_packages, setup
 
 package_name = 'astop_policy'
-# The repository root, also when colcon runs this file through a symlink in build/.
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
 
 setup(
     name=package_name,
@@ -17,12 +15,11 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/graphs', glob('graphs/*.yaml')),
-        # The shipped policies live at the repository's top level (policies/).
-        # colcon resolves data files from ros2_ws/build/astop_policy, where ../../policies is
-        # the ros2_ws/policies link to the top-level policies/.
+        # The shipped policies live at the repository's top level; policies/ here is a
+        # relative link to them, so the data files stay inside the package (and colcon's
+        # build directory mirrors them inside build/).
         *[('share/' + package_name + '/policies/' + graph,
-           sorted(os.path.join('../../policies', graph, os.path.basename(f))
-                  for f in glob(os.path.join(REPO, 'policies', graph, '*.json'))))
+           sorted(glob(os.path.join('policies', graph, '*.json'))))
           for graph in ('fig3', 'fig5')],
     ],
     install_requires=['setuptools'],
