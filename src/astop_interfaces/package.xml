@@ -4,7 +4,7 @@
   <name>astop_interfaces</name>
   <version>0.1.0</version>
   <description>The ASTOP stack's own messages and services: decisions, trials, results, contacts and the simulator's world reset. Setpoints, poses and high-level commands use Crazyswarm2's and motion_capture_tracking's own types.</description>
-  <maintainer email="astop@example.com">ASTOP developers</maintainer>
+  <maintainer email="astop-ros2@users.noreply.github.com">The ASTOP ROS 2 project</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>

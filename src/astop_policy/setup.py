@@ -24,8 +24,8 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
-    maintainer='ASTOP developers',
-    maintainer_email='astop@example.com',
+    maintainer='The ASTOP ROS 2 project',
+    maintainer_email='astop-ros2@users.noreply.github.com',
     description='ASTOP, OP and SP learners, policy files, cross-play, and the drone node.',
     license='Apache-2.0',
     entry_points={

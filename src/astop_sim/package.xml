@@ -4,21 +4,33 @@
   <name>astop_sim</name>
   <version>0.1.0</version>
   <description>PyBullet Crazyflie world standing in for Crazyswarm and VICON, the trial referee, the cross-play runner, and rosbag2 recording and replay of trials.</description>
-  <maintainer email="astop@example.com">ASTOP developers</maintainer>
+  <maintainer email="astop-ros2@users.noreply.github.com">The ASTOP ROS 2 project</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>astop_interfaces</exec_depend>
-  <exec_depend>astop_policy</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>astop_interfaces</exec_depend>
+  <exec_depend>crazyflie_interfaces</exec_depend>
+  <exec_depend>motion_capture_tracking_interfaces</exec_depend>
+  <exec_depend>astop_policy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- pybullet: pip package (no rosdep key); installed by ./run and the Dockerfile -->
+  <!-- PyPI only: rosdep installs these with pip -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

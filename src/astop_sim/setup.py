@@ -18,8 +18,8 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'pybullet'],
     zip_safe=True,
-    maintainer='ASTOP developers',
-    maintainer_email='astop@example.com',
+    maintainer='The ASTOP ROS 2 project',
+    maintainer_email='astop-ros2@users.noreply.github.com',
     description='PyBullet Crazyflie world, referee, cross-play runner and bag tools.',
     license='Apache-2.0',
     entry_points={

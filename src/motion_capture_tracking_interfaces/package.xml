@@ -4,7 +4,7 @@
   <name>motion_capture_tracking_interfaces</name>
   <version>0.1.0</version>
   <description>The NamedPose and NamedPoseArray messages of motion_capture_tracking, field for field as upstream so that the type hashes match. Built only where no underlay provides the real package.</description>
-  <maintainer email="astop@example.com">ASTOP developers</maintainer>
+  <maintainer email="astop-ros2@users.noreply.github.com">The ASTOP ROS 2 project</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>

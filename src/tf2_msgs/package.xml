@@ -4,7 +4,7 @@
   <name>tf2_msgs</name>
   <version>0.1.0</version>
   <description>TFMessage of ROS 2's tf2_msgs, field for field as upstream so that the type hash matches; for setups without tf2_msgs (the PyPI wheels). Built only where no underlay provides the real package.</description>
-  <maintainer email="astop@example.com">ASTOP developers</maintainer>
+  <maintainer email="astop-ros2@users.noreply.github.com">The ASTOP ROS 2 project</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
