@@ -102,8 +102,12 @@ def test_takeoff_must_be_confirmed_before_cruising():
 def test_unconfirmed_takeoff_gives_up_and_lands():
     mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_timeout=1.0))
     mission.step(0.0, (0.0, 0.0, 0.01))
-    actions = mission.step(3.5, (0.0, 0.0, 0.3))
+    actions, t = [], 0.0
+    while not actions and t < 10.0:  # 2 s of take-off plus 1 s, stepped at 20 Hz
+        t += 0.05
+        actions = mission.step(t, (0.0, 0.0, 0.3))
     assert [a.kind for a in actions] == ['land']
+    assert 3.0 < t < 3.2
     assert mission.failed == 'take-off not confirmed by the measured position'
 
 
@@ -211,4 +215,28 @@ def test_the_wait_for_the_takeoff_starts_when_the_server_answers():
     mission.step(0.0, (0.0, 0.0, 0.01))
     mission.acknowledged(10.0)  # the call waited 10 s for the service to be discovered
     assert mission.step(12.5, (0.0, 0.0, 0.5)) == []
+    assert mission.phase == 'takeoff' and not mission.failed
+
+
+def test_a_drone_kept_off_its_goal_lands_where_it_is_after_hold_goal():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(hold_goal=2.0))
+    mission.step(0.0, None)
+    mission.step(0.1, (0.0, 0.0, 1.0))
+    t, kinds, x = 0.1, [], 0.0
+    while not kinds and t < 20:
+        t += 0.05
+        actions = mission.step(t, (x, 0.0, 1.0))
+        kinds = [a.kind for a in actions if a.kind != 'position']
+        for a in actions:
+            if a.kind == 'position':  # it follows the carrot, but another drone holds the
+                x = min(a.position[0], 0.92)  # goal: it gets no closer than 8 cm
+    assert kinds == ['notify_setpoints_stop', 'land']
+    assert 3.0 < t < 4.0  # 1.25 s to bring the carrot there, then 2 s on the goal
+
+
+def test_a_clock_jump_does_not_end_the_wait_for_the_takeoff():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_timeout=1.0, max_tick=0.1))
+    mission.step(0.0, (0.0, 0.0, 0.01))
+    mission.step(0.05, (0.0, 0.0, 0.01))
+    assert mission.step(50.0, (0.0, 0.0, 0.3)) == []  # the clock jumped (a stall, a freeze)
     assert mission.phase == 'takeoff' and not mission.failed

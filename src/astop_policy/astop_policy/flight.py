@@ -71,6 +71,10 @@ class FlightConfig:
     settle: float = 0.3
     """Streaming modes: the carrot rests on the goal this long before the flight ends, s (the
     drone comes to rest there, so that it lands on the goal)."""
+    hold_goal: float = 2.0
+    """Streaming modes: after the carrot has rested on the goal this long, the flight ends
+    where the drone is even if it is not within ``tolerance`` (another drone holds the spot:
+    pushing on would only bump it again), s."""
 
     def validate(self) -> 'FlightConfig':
         """
@@ -91,7 +95,7 @@ class FlightConfig:
             raise ConfigError(f'command_mode must be one of {COMMAND_MODES}, got '
                               f'{self.command_mode!r}')
         for name in ('max_lag', 'tolerance', 'max_tick', 'command_timeout', 'remain_valid',
-                     'settle'):
+                     'settle', 'hold_goal'):
             if not getattr(self, name) > 0.0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         return self
@@ -143,10 +147,13 @@ class Mission:
         self.failed = ''
         """Why the flight was given up ('' while it is fine)."""
         self._sent = False
-        self._waiting_since: float | None = None
+        self._waited: float | None = None
+        """Time waited for the last command's effect (None: not waiting), s, counted from the
+        steps' clamped time increments: a jump of the clock counts max_tick at most."""
         self._waypoint = 1
         self._last: float | None = None
         self._at_goal: float | None = None
+        """Time the carrot has rested on the goal (None: not there yet), s, counted likewise."""
         self.carrot = self.points[0].copy()
 
     # ----------------------------------------------------------------------------- geometry
@@ -207,7 +214,7 @@ class Mission:
             duration = max(here[2] - LAND_HEIGHT, 0.1) / cfg.vertical_speed
             out.append(Action('land', (here[0], here[1], LAND_HEIGHT), duration=duration))
             self.phase = 'landing'
-            self._waiting_since = now
+            self._waited = 0.0
         else:
             if streaming:
                 out.append(Action('go_to', (here[0], here[1], cfg.height), duration=1.0))
@@ -222,8 +229,8 @@ class Mission:
         starts from here, not from when the command was made: the call may have waited for the
         service to be discovered.
         """
-        if self._waiting_since is not None:
-            self._waiting_since = now
+        if self._waited is not None:
+            self._waited = 0.0
 
     def end(self) -> None:
         """
@@ -247,6 +254,8 @@ class Mission:
         streaming = cfg.command_mode != 'go_to'
         dt = 0.0 if self._last is None else min(max(now - self._last, 0.0), cfg.max_tick)
         self._last = now
+        if self._waited is not None:
+            self._waited += dt
         if self.phase == 'done':
             return []
         if self.phase in ('takeoff', 'cruise') and now >= self.deadline:
@@ -264,7 +273,7 @@ class Mission:
         if self.phase == 'landing':
             if position is not None and position[2] <= TOUCHDOWN_HEIGHT:
                 self.phase = 'done'
-            elif self._waiting_since is not None and now - self._waiting_since > (
+            elif self._waited is not None and self._waited > (
                     cfg.height / cfg.vertical_speed + cfg.command_timeout):
                 self._fail('no touchdown after the land command')
                 self.phase = 'done'
@@ -275,14 +284,14 @@ class Mission:
         duration = cfg.height / cfg.vertical_speed
         if not self._sent:
             self._sent = True
-            self._waiting_since = now
+            self._waited = 0.0
             return [Action('takeoff', tuple(self.points[0]), duration=duration)]
         if self._up(position):
             self.phase = 'cruise'
-            self._waiting_since = None
+            self._waited = None
             self._sent = False
             return []
-        if now - self._waiting_since > duration + cfg.command_timeout:
+        if self._waited > duration + cfg.command_timeout:
             self._fail('take-off not confirmed by the measured position')
             return self._stop(now, position, streaming=False)
         return []
@@ -292,8 +301,9 @@ class Mission:
         cfg = self.config
         kind = cfg.command_mode
         if self._s >= self.length - 1e-9:
-            self._at_goal = now if self._at_goal is None else self._at_goal
-            if now - self._at_goal >= cfg.settle and self._near(position, self.goal):
+            self._at_goal = 0.0 if self._at_goal is None else self._at_goal + dt
+            held = self._at_goal
+            if held >= cfg.hold_goal or (held >= cfg.settle and self._near(position, self.goal)):
                 return self._stop(now, position, streaming=True)
         step = cfg.speed * dt
         if position is not None:
@@ -318,13 +328,13 @@ class Mission:
             if self._waypoint >= len(self.points):
                 return self._stop(now, position, streaming=False)
             self._sent = True
-            self._waiting_since = now
+            self._waited = 0.0
             return [Action('go_to', tuple(float(v) for v in target), duration=duration)]
         if self._near(position, target):
             self._waypoint += 1
             self._sent = False
             return self._cruise_go_to(now, position)
-        if now - self._waiting_since > duration + cfg.command_timeout:
+        if self._waited > duration + cfg.command_timeout:
             self._fail(f'waypoint {self._waypoint} not reached after its go_to')
             return self._stop(now, position, streaming=False)
         return []
