@@ -3,7 +3,6 @@
 from astop_policy.core.errors import GameError
 from astop_policy.core.game import Game, game_from_dict, load_game, LocationGame
 from astop_policy.core.graph import graph_from_dict
-from astop_policy.core.randgraph import graph_rng, random_game
 from astop_policy.core.symmetries import SymmetrySet
 import numpy as np
 import pytest
@@ -105,12 +104,33 @@ def test_fig5_interchangeable_locations(fig5):
     assert [c.tolist() for c in fig5.interchangeable_classes()] == [[3, 4, 5]]
 
 
-@pytest.mark.parametrize('index', range(8))
-def test_location_rule_matches_payoff_transpositions(index):
-    game = random_game(3, 7, graph_rng(11, 3, 7, index))
-    by_rule = sorted(c.tolist() for c in game.interchangeable_classes())
-    by_payoff = sorted(c.tolist() for c in Game.interchangeable_classes(game))
-    assert by_rule == by_payoff
+def test_colliders_rule_zeroes_only_the_robots_that_share_a_location(fig5):
+    game = LocationGame(fig5.graph, scoring='colliders')
+    # seats 0 and 1 on location 6, seat 2 on 7: only seat 2 keeps its 1.0
+    assert game.reward([3, 3, 4]) == pytest.approx(1.0 / 3)
+    assert game.reward([3, 4, 5]) == fig5.reward([3, 4, 5])
+    assert game.reward([3, 3, 3]) == 0.0
+
+
+def test_unknown_scoring_rule(fig3):
+    with pytest.raises(GameError, match="unknown scoring rule 'gentle'"):
+        LocationGame(fig3.graph, scoring='gentle')
+
+
+def test_normal_form_game_has_no_scoring_rule(tmp_path):
+    path = tmp_path / 'levers.yaml'
+    path.write_text('kind: normal-form\npayoff: [[1, 0], [0, 1]]\n')
+    with pytest.raises(GameError, match='levers.yaml: a normal-form game has no collision rule'):
+        load_game(path, scoring='colliders')
+
+
+def test_reward_classes_group_equal_rewards(fig3):
+    key, order, offsets = fig3.reward_classes
+    assert key[fig3.flat_index([1, 3])] == key[fig3.flat_index([3, 1])]
+    assert key[fig3.flat_index([0, 1])] != key[fig3.flat_index([1, 3])]
+    sizes = np.diff(offsets)
+    assert sizes.sum() == fig3.size and sizes[key[fig3.flat_index([0, 0])]] == 4  # collisions
+    assert fig3.flat[order].tolist() == sorted(fig3.flat.tolist())
 
 
 def test_given_symmetries_of_fig5_are_valid(fig5):

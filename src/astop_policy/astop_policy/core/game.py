@@ -134,71 +134,78 @@ class Game:
         return '<' + ','.join(str(self.action_labels[p][int(a)])
                               for p, a in enumerate(joint)) + '>'
 
-    def interchangeable_classes(self) -> tuple[np.ndarray, ...]:
+    @functools.cached_property
+    def reward_classes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
-        Return the classes (size >= 2) of interchangeable actions.
+        Group the joint actions by reward: ``(key, order, offsets)``.
 
-        Actions in a class may be swapped for all players at once without changing any joint
-        reward: exact symmetries of the game, found by testing every transposition on the
-        payoff table. Empty when action counts differ.
+        Rewards are sorted and a new class starts wherever two neighbours differ by more than
+        :attr:`tolerance`, so rewards within tolerance share a class. ``key[a]`` is the class
+        of flat joint action a (classes numbered by increasing reward, a label-free name);
+        class k holds ``order[offsets[k]:offsets[k + 1]]`` (``offsets`` ends with ``size``).
         """
-        if len(set(self.n_actions)) != 1:
-            return ()
-        m = self.n_actions[0]
-        parent = list(range(m))
+        order = np.argsort(self.flat, kind='stable')
+        breaks = np.empty(self.size, dtype=bool)
+        breaks[0] = True
+        np.greater(np.diff(self.flat[order]), self.tolerance, out=breaks[1:])
+        key = np.empty(self.size, dtype=np.int64)
+        key[order] = np.cumsum(breaks) - 1
+        offsets = np.r_[np.flatnonzero(breaks), self.size]
+        for arr in (key, order, offsets):
+            arr.setflags(write=False)
+        return key, order, offsets
 
-        def find(i: int) -> int:
-            while parent[i] != i:
-                i = parent[i]
-            return i
 
-        for i in range(m):
-            for j in range(i + 1, m):
-                if find(i) == find(j):
-                    continue
-                perm = np.arange(m)
-                perm[[i, j]] = perm[[j, i]]
-                permuted = self.payoff
-                for axis in range(self.n_players):
-                    permuted = np.take(permuted, perm, axis=axis)
-                if np.abs(permuted - self.payoff).max() <= self.tolerance:
-                    parent[find(j)] = find(i)
-        groups: dict[int, list[int]] = {}
-        for i in range(m):
-            groups.setdefault(find(i), []).append(i)
-        return tuple(np.array(g) for g in groups.values() if len(g) > 1)
+#: Collision scoring rules of the location game: 'stated' is the paper's stated rule (4.2: R(a)
+#: = 0 when two seats pick one location); 'colliders' zeroes only the seats that share a
+#: location, the others keep L - C (a hypothesis that reproduces the paper's printed RANDOM
+#: row, not a published method).
+SCORING_RULES = ('stated', 'colliders')
 
 
 class LocationGame(Game):
     """
     The location-selection game of a graph (paper 4.2).
 
-    R(a) = (1/n) sum_k [L(v_ak) - C(p_k,ak)], and R(a) = 0 when two seats pick one location.
-    Action j of every seat is the location ``graph.locations[j]``.
+    R(a) = (1/n) sum_k [L(v_ak) - C(p_k,ak)]. Under the paper's stated rule (``scoring=
+    'stated'``, the default) R(a) = 0 when two seats pick one location; under ``'colliders'``
+    only the seats sharing a location score 0 and the others keep L - C. Action j of every seat
+    is the location ``graph.locations[j]``.
 
     :param graph: a validated graph.
-    :raises GameError: if the best joint reward is not positive.
+    :param scoring: 'stated' or 'colliders' (see :data:`SCORING_RULES`).
+    :raises GameError: for an unknown rule or when the best joint reward is not positive.
     """
 
-    def __init__(self, graph: Graph) -> None:
+    def __init__(self, graph: Graph, scoring: str = 'stated') -> None:
+        if scoring not in SCORING_RULES:
+            raise GameError(f'unknown scoring rule {scoring!r}; expected one of {SCORING_RULES}')
         self.graph = graph
+        self.scoring = scoring
         u = graph.utilities
         n, m = u.shape
-        total = np.zeros((m,) * n)
-        for k in range(n):
-            shape = [1] * n
-            shape[k] = m
-            total = total + u[k].reshape(shape)
-        payoff = total / n
-        clash = np.zeros((m,) * n, dtype=bool)
         eye = np.eye(m, dtype=bool)
+        shared = [np.zeros((m,) * n, dtype=bool) for _ in range(n)]
         for k in range(n):
             for q in range(k + 1, n):
                 shape = [1] * n
                 shape[k] = m
                 shape[q] = m
-                clash |= eye.reshape(shape)
-        payoff[clash] = 0.0
+                pair = eye.reshape(shape)
+                shared[k] = shared[k] | pair
+                shared[q] = shared[q] | pair
+        clash = np.zeros((m,) * n, dtype=bool)
+        for mask in shared:
+            clash |= mask
+        total = np.zeros((m,) * n)
+        for k in range(n):
+            shape = [1] * n
+            shape[k] = m
+            term = np.broadcast_to(u[k].reshape(shape), total.shape)
+            total = total + (np.where(shared[k], 0.0, term) if scoring == 'colliders' else term)
+        payoff = total / n
+        if scoring == 'stated':
+            payoff[clash] = 0.0
         symmetries = []
         index = graph.location_index
         for s in graph.symmetries:
@@ -217,7 +224,9 @@ class LocationGame(Game):
         Return the classes (size >= 2) of interchangeable locations.
 
         Interchangeable locations have equal value and equal path cost from every start
-        (within tolerance). These are exact symmetries of the game.
+        (within tolerance). Every permutation within the classes, applied to every seat, leaves
+        the game unchanged under either scoring rule, so the game's location symmetry group is
+        the product of the symmetric groups of these classes.
         """
         key = np.vstack([self.graph.values[None, :], self.graph.costs]).T
         scale = self.tolerance
@@ -255,12 +264,16 @@ def game_from_dict(data: Any, source: str = '<dict>') -> Game:
         raise GameError(f'{source}: {exc}') from None
 
 
-def load_game(path: str | os.PathLike[str]) -> Game:
+def load_game(path: str | os.PathLike[str], scoring: str = 'stated') -> Game:
     """
     Load a graph file or a normal-form game file (one with ``kind: normal-form``).
 
+    :param path: the file, or a shipped graph name.
+    :param scoring: the collision rule of a location game (:data:`SCORING_RULES`); a
+        normal-form game has its payoff table and accepts only the default.
     :raises GraphError: for an invalid graph file.
-    :raises GameError: for an invalid game file or a graph whose rewards cannot be normalised.
+    :raises GameError: for an invalid game file, a graph whose rewards cannot be normalised,
+        or a scoring rule given for a normal-form game.
     """
     from astop_policy.core.graph import graph_from_dict, load_graph, resolve_graph_path
 
@@ -268,7 +281,10 @@ def load_game(path: str | os.PathLike[str]) -> Game:
     try:
         data = yaml.safe_load(resolved.read_text())
     except (OSError, yaml.YAMLError):
-        return LocationGame(load_graph(resolved))
+        return LocationGame(load_graph(resolved), scoring)
     if isinstance(data, Mapping) and data.get('kind') == 'normal-form':
+        if scoring != 'stated':
+            raise GameError(f'{resolved}: a normal-form game has no collision rule; scoring '
+                            f'{scoring!r} applies to location graphs only')
         return game_from_dict(data, str(resolved))
-    return LocationGame(graph_from_dict(data, str(resolved)))
+    return LocationGame(graph_from_dict(data, str(resolved)), scoring)
