@@ -3,7 +3,7 @@
 import pathlib
 
 from astop_policy.core.game import LocationGame
-from astop_policy.core.graph import load_graph
+from astop_policy.core.graph import graph_from_dict, load_graph
 import pytest
 import yaml
 
@@ -18,6 +18,28 @@ def fig3():
 def fig5():
     """Return the location game of graphs/fig5.yaml."""
     return LocationGame(load_graph('fig5'))
+
+
+@pytest.fixture(scope='session')
+def swap_game() -> LocationGame:
+    """
+    Two robots; <2,3> and <3,2> tie for the best reward but are not symmetric.
+
+    Utilities (value - cost): seat 0: 2 -> 2.0, 3 -> 1.0, 4 -> 0.5; seat 1: 2 -> 2.0, 3 -> 1.0,
+    4 -> 0.2. R(<2,3>) = R(<3,2>) = 1.5, R(<4,2>) = 1.25, R(<2,4>) = 1.1, R(<4,3>) = 0.75,
+    R(<3,4>) = 0.6, collisions 0. Locations 2 and 3 have equal values but different costs.
+    """
+    return LocationGame(graph_from_dict({
+        'name': 'swap',
+        'nodes': [{'id': 0, 'x': 0.0, 'y': 0.0, 'start': True},
+                  {'id': 1, 'x': 4.0, 'y': 0.0, 'start': True},
+                  {'id': 2, 'x': 2.0, 'y': 1.0, 'value': 3.0},
+                  {'id': 3, 'x': 2.0, 'y': -1.0, 'value': 3.0},
+                  {'id': 4, 'x': 2.0, 'y': 3.0, 'value': 2.0}],
+        'edges': [{'from': 0, 'to': 2, 'cost': 1.0}, {'from': 1, 'to': 2, 'cost': 1.0},
+                  {'from': 0, 'to': 3, 'cost': 2.0}, {'from': 1, 'to': 3, 'cost': 2.0},
+                  {'from': 0, 'to': 4, 'cost': 1.5}, {'from': 1, 'to': 4, 'cost': 1.8}],
+        'agents': [0, 1]}))
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""The learners: convergence on the paper's graphs, tie-breaking, ASTOP's bookkeeping."""
+"""The learners: convergence on the paper's games, tie-breaking, ASTOP's bookkeeping, VSOP."""
 
 import collections
 
@@ -6,6 +6,8 @@ from astop_policy.core.crossplay import pool_cross_play
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.game import Game
 from astop_policy.core.learners import _Astop, train, TrainConfig
+from astop_policy.core.objectives import agreement, objective
+from astop_policy.core.randgraph import graph_rng, random_game
 import numpy as np
 import pytest
 
@@ -27,8 +29,8 @@ def test_sp_on_fig3_trains_to_one_and_cross_plays_near_half(fig3):
     assert 0.35 < cross < 0.65
 
 
-@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP'])
-def test_op_and_astop_on_fig3_train_and_cross_play_at_point_eight(fig3, algorithm):
+@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP', 'VSOP'])
+def test_op_astop_vsop_on_fig3_train_and_cross_play_at_point_eight(fig3, algorithm):
     runs = _pool(fig3, algorithm, range(30))
     trained, cross = _summary(fig3, runs)
     assert trained == pytest.approx(0.8)
@@ -42,11 +44,13 @@ def test_sp_on_fig5_trains_to_one_and_cross_plays_below_point_three(fig5):
     assert cross < 0.3
 
 
-@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP'])
-def test_op_and_astop_on_fig5_stay_above_point_seven(fig5, algorithm):
-    trained, cross = _summary(fig5, _pool(fig5, algorithm, range(30)))
-    assert trained.min() > 0.7
-    assert cross > 0.7
+@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP', 'VSOP'])
+def test_op_astop_vsop_on_fig5_train_and_cross_play_at_the_safe_optimum(fig5, algorithm):
+    runs = _pool(fig5, algorithm, range(30))
+    trained, cross = _summary(fig5, runs)
+    assert trained == pytest.approx(5 / 6)
+    assert cross == pytest.approx(5 / 6)
+    assert {fig5.label_joint(r.joint)[:5] for r in runs} == {'<3,4,'}
 
 
 def test_sp_seeds_split_evenly_over_fig3_symmetric_optima(fig3):
@@ -81,10 +85,22 @@ def test_checkpoints_do_not_change_the_policy(fig5):
     assert [c[0] for c in b.curve] == [10, 100, 1000]
 
 
-def test_every_joint_action_is_explored(fig5):
+def test_the_sweep_executes_every_joint_action_and_sp_stops_there(fig5):
     run = train(fig5, TrainConfig(algorithm='SP', seed=0), np.random.default_rng(0))
-    assert run.counts.min() >= 1
-    assert run.counts.sum() == run.iterations
+    assert run.iterations == fig5.size and run.decided and run.exact.all()
+    astop = train(fig5, TrainConfig(algorithm='ASTOP', seed=0), np.random.default_rng(0))
+    assert astop.astop.seen.all() and astop.iterations > fig5.size
+
+
+def test_a_budget_too_small_for_the_decision_is_reported(fig5):
+    run = train(fig5, TrainConfig(algorithm='ASTOP', seed=1, iterations=2 * fig5.size),
+                np.random.default_rng(1))
+    assert not run.decided and run.iterations <= 2 * fig5.size
+
+
+def test_a_budget_below_two_sweeps_is_refused(fig5):
+    with pytest.raises(ConfigError, match='iterations 300 must be at least twice the 216'):
+        train(fig5, TrainConfig(algorithm='OP', iterations=300), np.random.default_rng(0))
 
 
 def test_astop_tracks_classes_like_a_hashmap_of_sets(fig5):
@@ -146,25 +162,123 @@ def test_astop_expected_child_reward_on_fig3(fig3):
     assert astop.expected(fig3.flat_index([0, 1]), rng) == pytest.approx(0.8)
 
 
-def _lever_game():
-    payoff = np.zeros((10, 10))
-    payoff[np.arange(9), np.arange(9)] = 1.0
-    payoff[9, 9] = 0.9
-    return Game(payoff, name='levers')
+def _lever_game(unique: float, players: int = 2, levers: int = 10) -> Game:
+    """
+    Return Hu et al.'s lever game.
+
+    Levers 0..levers-2 pay 1.0 when every player pulls the same one, the last pays
+    ``unique``; any mismatch pays 0.
+    """
+    payoff = np.zeros((levers,) * players)
+    for i in range(levers - 1):
+        payoff[(i,) * players] = 1.0
+    payoff[(levers - 1,) * players] = unique
+    return Game(payoff, name=f'levers-{unique}')
 
 
-def test_normal_form_lever_game_sp_breaks_ties(tmp_path):
-    game = _lever_game()
+def _cycle_game() -> Game:
+    """
+    Return the 3-cycle game.
+
+    Levers 0, 1, 2 pay 1.0 for <i, i+1 mod 3>, lever 3 pays 0.8 with itself: its only
+    symmetry is the 3-cycle of the first three levers, applied to both players.
+    """
+    payoff = np.zeros((4, 4))
+    for i in range(3):
+        payoff[i, (i + 1) % 3] = 1.0
+    payoff[3, 3] = 0.8
+    return Game(payoff, name='cycle3')
+
+
+@pytest.mark.parametrize('players', [2, 3])
+def test_lever_game_sp_breaks_ties(players):
+    game = _lever_game(0.9, players, 10 if players == 2 else 6)
     runs = _pool(game, 'SP', range(20))
-    assert {r.joint for r in runs} <= {(i, i) for i in range(9)}
+    assert {r.joint[0] for r in runs} <= set(range(game.n_actions[0] - 1))
     assert len({r.joint for r in runs}) > 3
 
 
-@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP'])
-def test_normal_form_lever_game_op_and_astop_pick_the_unique_lever(algorithm):
-    game = _lever_game()
+@pytest.mark.parametrize('players', [2, 3])
+@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP', 'VSOP'])
+def test_lever_game_point_nine_every_safe_learner_pulls_the_unique_lever(algorithm, players):
+    game = _lever_game(0.9, players, 10 if players == 2 else 6)
+    _, cross = _summary(game, _pool(game, algorithm, range(10)))
+    assert cross == pytest.approx(0.9)
+
+
+@pytest.mark.parametrize('algorithm', ['OP', 'VSOP'])
+def test_lever_game_point_five_op_and_vsop_pull_the_unique_lever(algorithm):
+    game = _lever_game(0.5)
     runs = _pool(game, algorithm, range(10))
     assert {r.joint for r in runs} == {(9, 9)}
+    assert _summary(game, runs)[1] == pytest.approx(0.5)
+
+
+def test_lever_game_point_five_is_astops_blind_spot():
+    # crossover values the 1.0 class at 1/9 + 8/9 * 0.5 = 0.556 > 0.5: ASTOP keeps the
+    # unsafe levers, exactly as its objective says, and cross-plays near 1/9
+    game = _lever_game(0.5)
+    runs = _pool(game, 'ASTOP', range(30))
+    trained, cross = _summary(game, runs)
+    assert trained == pytest.approx(5 / 9)
+    assert cross < 0.25
+    assert agreement(game, 'ASTOP', runs).agreed == 30
+
+
+def test_cycle_game_sp_miscoordinates():
+    game = _cycle_game()
+    trained, cross = _summary(game, _pool(game, 'SP', range(30)))
+    assert trained == pytest.approx(1.0)
+    assert cross < 0.45  # three optima: 1/3 in expectation
+
+
+@pytest.mark.parametrize('algorithm', ['OP', 'ASTOP', 'VSOP'])
+def test_cycle_game_op_astop_vsop_take_the_safe_lever(algorithm):
+    game = _cycle_game()
+    runs = _pool(game, algorithm, range(10))
+    assert {r.joint for r in runs} == {(3, 3)}
+    if algorithm != 'ASTOP':
+        assert 'orbits {0,1,2}' in runs[0].symmetry.describe()
+
+
+def test_astop_commits_to_the_best_crossover_value_inside_the_best_reward_class():
+    # graph 52 of the (3,7) cell: six joint actions tie for the best reward, four of them with
+    # crossover value 0.958 (normalised), two with 0.833
+    game = random_game(3, 7, graph_rng(0, 3, 7, 52))
+    key, order, offsets = game.reward_classes
+    best_class = set(order[offsets[-2]:offsets[-1]].tolist())
+    target = objective(game, 'ASTOP')
+    assert len(best_class) == 6 and set(target.argmax.tolist()) < best_class
+    assert game.normalised(target.best) == pytest.approx(0.958, abs=1e-3)
+    runs = _pool(game, 'ASTOP', range(30))
+    assert {r.action for r in runs} <= set(target.argmax.tolist())
+
+
+def test_vsop_agrees_on_one_of_two_optima_that_are_not_symmetric():
+    # <0,0> and <1,1> both pay 1.0 but are told apart by the third column: OP (no symmetry)
+    # splits over them, VSOP's label-free convention picks the same one every time
+    payoff = [[1.0, 0.0, 0.3], [0.0, 1.0, 0.1], [0.0, 0.0, 0.2]]
+    game = Game(payoff, name='two-optima')
+    op, vsop = _pool(game, 'OP', range(30)), _pool(game, 'VSOP', range(30))
+    assert {r.joint for r in op} == {(0, 0), (1, 1)}
+    assert len({r.joint for r in vsop}) == 1
+    assert _summary(game, vsop)[1] == pytest.approx(1.0)
+    # relabeling the actions does not change what VSOP picks
+    perm = [1, 0, 2]
+    relabeled = Game(np.array(payoff)[np.ix_(perm, perm)], name='relabeled')
+    picked = {tuple(perm[a] for a in r.joint) for r in _pool(relabeled, 'VSOP', range(5))}
+    assert picked == {vsop[0].joint}
+
+
+@pytest.mark.parametrize('cell', [(2, 5), (3, 7), (4, 7)])
+def test_policies_commit_into_their_exact_argmax_on_random_graphs(cell):
+    n, m = cell
+    for index in range(3):
+        game = random_game(n, m, graph_rng(5, n, m, index))
+        for algorithm in ('SP', 'OP', 'ASTOP', 'VSOP'):
+            runs = [train(game, TrainConfig(algorithm=algorithm, seed=s),
+                          np.random.default_rng([5, index, s])) for s in range(4)]
+            assert agreement(game, algorithm, runs).agreed == 4, (cell, index, algorithm)
 
 
 def test_random_learner_uses_no_training(fig3):
@@ -182,9 +296,14 @@ def test_negative_seed():
         TrainConfig(seed=-1).validate()
 
 
-def test_epsilon_out_of_range():
-    with pytest.raises(ConfigError, match=r'epsilon_end must be in \[0, 1\]'):
-        TrainConfig(epsilon_end=1.5).validate()
+def test_confidence_must_be_positive():
+    with pytest.raises(ConfigError, match='confidence must be > 0 standard errors'):
+        TrainConfig(confidence=0).validate()
+
+
+def test_samples_per_action_below_two():
+    with pytest.raises(ConfigError, match='samples_per_action must be >= 2'):
+        TrainConfig(samples_per_action=1).validate()
 
 
 def test_unknown_symmetry_source():

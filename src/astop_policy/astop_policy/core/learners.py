@@ -1,10 +1,10 @@
 """
-Joint-action learners: self-play (SP), Other-Play (OP), ASTOP and RANDOM.
+Joint-action learners: self-play (SP), Other-Play (OP), ASTOP, VSOP and RANDOM.
 
 Each policy is one independent training run of a joint-action learner (paper 4.6): it keeps a
-value estimate Q(a) for every joint action a, executes joint actions, observes a reward, and
-updates Q(a) with the sample average of what it observed. What differs is the reward the
-learning step sees:
+value estimate Q(a) for every joint action a, executes joint actions, observes rewards, and
+learns Q(a) as the sample average of the reward its *learning step* sees. What differs is that
+reward:
 
 * SP: R(a), the reward of the joint action it executed.
 * OP: R(a_0, phi_1(a_1), ..., phi_{n-1}(a_{n-1})), each partner's action permuted by its own
@@ -14,21 +14,42 @@ learning step sees:
   sampleEquivalent(a) draws a second joint action uniformly from that class (a itself
   included); crossover takes each seat's action from either parent with probability 1/2; the
   learning step uses the child's reward.
+* VSOP (Verified-Symmetry Other-Play, this project's extension beyond the paper): ASTOP's
+  premise, sampled rewards only and no symmetries given, without its blind spot. It tracks
+  rewards like ASTOP; its reward classes seed a search for candidate symmetries (per-seat
+  action permutations, cycles included) that are kept only when they preserve every reward it
+  sampled (:func:`astop_policy.core.symmetries.payoff_group` on the sampled table); then it
+  learns OP's objective under the verified group. Among joint actions whose values tie it
+  prefers the one with the smallest label-free name (the colours of the same search, computed
+  from rewards only), so independently trained VSOP policies agree on one optimum whenever
+  the tied optima are not symmetric; only symmetric ties are left to the seed.
 * RANDOM: no learning; the policy is a uniformly random joint action.
 
-Exploration is epsilon-greedy. Epsilon falls linearly from 1 to ``epsilon_end`` over the
-first ``explore_fraction`` of the iterations and stays there. Exploratory joint actions are
-drawn uniformly *without replacement within a sweep*: the stream of exploratory actions is a
-concatenation of seeded random permutations of the joint action space, so every joint action
-is executed once per |A| exploratory draws instead of leaving ~1/e of them unseen. The greedy
-action is the argmax of Q over executed joint actions; ties (within the game's reward
-tolerance) go to a seeded random priority over joint actions, so independently trained
-policies break ties independently, as the paper's failure mode requires.
+The learning schedule (every learner alike):
 
-Learning is batched: each batch of ``batch_size`` iterations draws its joint actions with the
-greedy action and epsilon of the batch start, then applies Algorithm 1's steps to the whole
-batch (all executed joint actions are tracked before their partners are sampled), then
-updates Q. Every draw comes from one ``numpy.random.Generator``.
+1. *Tracking sweep*: every joint action is executed once, in a seeded random order, and its
+   reward observed (ASTOP tracks it; VSOP searches its symmetries on these rewards at the
+   end). A learning step whose draw has a single outcome (SP always; OP when no partner
+   action moves; ASTOP for a class of one) sees that joint action's reward, so its Q is
+   exact after the sweep.
+2. *Successive elimination*: every other joint action gets one learning-step sample; then, in
+   rounds, every joint action whose upper confidence bound reaches the best lower bound
+   (``confidence`` standard errors; the standard deviation is pooled over the action's
+   reward class for ASTOP and over all actions for OP and VSOP, never below the pooled
+   value over all sampled actions) stays a candidate and the others are dropped. A candidate
+   whose learning step has at most ``exhaust`` equally likely draws (or at most twice its
+   samples so far) is evaluated on every one of them, an exhaustive sample that gives its
+   exact value; any other candidate doubles its samples.
+3. It stops when every candidate is exact (the decision is no longer open) or the budget of
+   ``samples_per_action`` iterations per joint action is spent, and commits to the argmax of
+   Q. Ties (within the game's reward tolerance) go to a seeded random priority over joint
+   actions, so independently trained policies break ties independently, as the paper's
+   failure mode requires (VSOP first keeps the tied actions with the smallest label-free
+   name).
+
+An iteration is one learning-step draw: one executed joint action (sweep) or one crossover
+child or permuted joint action (learning). Every draw comes from one
+``numpy.random.Generator``.
 """
 
 from __future__ import annotations
@@ -38,10 +59,13 @@ from typing import Callable, Sequence
 
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.game import Game
-from astop_policy.core.symmetries import SOURCES, SymmetrySet
+from astop_policy.core.symmetries import SEARCH_BUDGET, SOURCES, SymmetrySet
 import numpy as np
 
-ALGORITHMS = ('SP', 'OP', 'ASTOP', 'RANDOM')
+ALGORITHMS = ('SP', 'OP', 'ASTOP', 'VSOP', 'RANDOM')
+
+#: Weight, in samples, of the all-pools estimate in each pool's standard deviation.
+POOL_MIN = 32
 
 
 @dataclasses.dataclass
@@ -49,23 +73,25 @@ class TrainConfig:
     """Hyper-parameters of one training run."""
 
     algorithm: str = 'ASTOP'
-    """Learner: 'SP', 'OP', 'ASTOP' or 'RANDOM'."""
+    """Learner: 'SP', 'OP', 'ASTOP', 'VSOP' or 'RANDOM'."""
     seed: int = 0
     """Seed of the run's numpy Generator; equal seeds give identical policies."""
-    samples_per_action: float = 4.0
-    """Training budget in iterations per joint action (used when ``iterations`` is 0)."""
+    samples_per_action: float = 32.0
+    """Most iterations per joint action (used when ``iterations`` is 0); the sweep takes one,
+    and learning stops early once the decision is made."""
     min_iterations: int = 2000
     """Smallest automatic budget, for small games."""
     iterations: int = 0
-    """Joint-action samples to train on; 0 picks max(min_iterations, samples_per_action*|A|)."""
-    epsilon_end: float = 0.05
-    """Exploration rate after the decay."""
-    explore_fraction: float = 0.5
-    """Fraction of the iterations over which epsilon decays linearly from 1 to epsilon_end."""
-    batch_size: int = 0
-    """Iterations per vectorised batch; 0 picks iterations/256 clamped to [16, 8192]."""
+    """Most iterations; 0 picks max(min_iterations, samples_per_action*|A|)."""
+    confidence: float = 4.0
+    """Half-width of the elimination's confidence bounds, in standard errors."""
+    exhaust: int = 4
+    """A candidate whose learning step has at most this many equally likely draws is evaluated
+    on all of them (its exact value)."""
     symmetries: str = 'exact'
     """OP only: 'exact' (computed from the game) or 'given' (listed in the graph file)."""
+    search_budget: int = SEARCH_BUDGET
+    """VSOP only: bound of its symmetry search, in refinement passes."""
 
     def validate(self) -> 'TrainConfig':
         """
@@ -77,28 +103,28 @@ class TrainConfig:
             raise ConfigError(f'algorithm must be one of {ALGORITHMS}, got {self.algorithm!r}')
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f'seed must be a non-negative integer, got {self.seed!r}')
-        if not self.samples_per_action > 0:
-            raise ConfigError(f'samples_per_action must be > 0, got {self.samples_per_action}')
+        if not self.samples_per_action >= 2:
+            raise ConfigError('samples_per_action must be >= 2 (the tracking sweep takes one '
+                              'per joint action, the first learning samples another), got '
+                              f'{self.samples_per_action}')
         if self.min_iterations < 1:
             raise ConfigError(f'min_iterations must be >= 1, got {self.min_iterations}')
         if self.iterations < 0:
             raise ConfigError(f'iterations must be >= 0 (0 = automatic), got {self.iterations}')
-        if not 0.0 <= self.epsilon_end <= 1.0:
-            raise ConfigError(f'epsilon_end must be in [0, 1], got {self.epsilon_end}')
-        if not 0.0 <= self.explore_fraction <= 1.0:
-            raise ConfigError(f'explore_fraction must be in [0, 1], got {self.explore_fraction}')
-        if self.batch_size < 0:
-            raise ConfigError(f'batch_size must be >= 0 (0 = automatic), got {self.batch_size}')
+        if not self.confidence > 0:
+            raise ConfigError(f'confidence must be > 0 standard errors, got {self.confidence}')
+        if self.exhaust < 1:
+            raise ConfigError(f'exhaust must be >= 1, got {self.exhaust}')
         if self.symmetries not in SOURCES:
             raise ConfigError(f'symmetries must be one of {SOURCES}, got {self.symmetries!r}')
+        if self.search_budget < 1:
+            raise ConfigError(f'search_budget must be >= 1, got {self.search_budget}')
         return self
 
-    def budget(self, game: Game) -> tuple[int, int]:
-        """Return the (iterations, batch_size) this config trains ``game`` with."""
-        iterations = self.iterations or max(self.min_iterations,
-                                            int(round(self.samples_per_action * game.size)))
-        batch = self.batch_size or min(8192, max(16, iterations // 256))
-        return iterations, batch
+    def budget(self, game: Game) -> int:
+        """Return the most iterations this config trains ``game`` with."""
+        return self.iterations or max(self.min_iterations,
+                                      int(round(self.samples_per_action * game.size)))
 
     def hyperparameters(self) -> dict[str, object]:
         """Return the fields that shape learning, for policy files."""
@@ -112,68 +138,126 @@ class _SelfPlay:
     def __init__(self, game: Game) -> None:
         self.game = game
 
+    def track(self, actions: np.ndarray, distinct: bool = False) -> None:
+        """Bookkeeping of the tracking sweep (nothing for SP)."""
+
+    def finish_sweep(self, observed: np.ndarray) -> None:
+        """Take note that every joint action has been executed, with the rewards observed."""
+
+    def outcomes(self) -> np.ndarray:
+        """Per joint action, how many equally likely draws its learning step has (bound)."""
+        return np.ones(self.game.size, dtype=np.int64)
+
+    def pools(self) -> np.ndarray:
+        """Per joint action, the pool its standard deviation is estimated over."""
+        return np.zeros(self.game.size, dtype=np.int64)
+
+    def exact_outcomes(self, actions: np.ndarray) -> np.ndarray:
+        """Return how many draws :meth:`exhaust` evaluates for each action (the bound here)."""
+        return self.outcomes()[actions]
+
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Rewards the learning step uses for executed flat joint actions."""
+        """Rewards one learning-step draw of each action sees."""
         return self.game.flat[actions]
+
+    def exhaust(self, actions: np.ndarray) -> tuple[np.ndarray, int]:
+        """Exact expected learning-step reward of each action, and the draws evaluated."""
+        return self.game.flat[actions], int(actions.size)
 
     def expected(self, action: int, rng: np.random.Generator) -> float:
         """Return the expected learning-step reward of one joint action (raw)."""
-        return float(self.game.flat[action])
+        return float(self.exhaust(np.array([action], dtype=np.int64))[0][0])
+
+    def canonical(self, actions: np.ndarray) -> np.ndarray:
+        """Filter tied actions by a label-free convention (only VSOP has one)."""
+        return actions
+
+
+def _padded_support(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows of a stochastic matrix as (sizes, padded columns, padded weights)."""
+    sizes = np.count_nonzero(matrix, axis=1)
+    width = int(sizes.max())
+    cols = np.zeros((matrix.shape[0], width), dtype=np.int64)
+    weights = np.zeros((matrix.shape[0], width))
+    for x in range(matrix.shape[0]):
+        nz = np.flatnonzero(matrix[x])
+        cols[x, :nz.size] = nz
+        weights[x, :nz.size] = matrix[x, nz]
+    return sizes, cols, weights
 
 
 class _OtherPlay(_SelfPlay):
     """OP: partners' actions permuted by independently drawn symmetries."""
 
-    def __init__(self, game: Game, symmetry: SymmetrySet) -> None:
+    def __init__(self, game: Game, symmetry: SymmetrySet | None) -> None:
         super().__init__(game)
         self.symmetry = symmetry
+        if symmetry is not None:
+            self._use(symmetry)
+
+    def _use(self, symmetry: SymmetrySet) -> None:
+        self.symmetry = symmetry
+        self._support = [_padded_support(m) for m in symmetry.averaging]
+
+    def outcomes(self) -> np.ndarray:
+        """Product over partners of the images their draw can produce."""
+        return self.symmetry.partner_outcomes(self.game)
 
     def _permuted(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         digits = self.game.digits[actions].astype(np.int64)
-        digits[:, 1:] = self.symmetry.apply_random(digits[:, 1:], rng)
+        for k in range(1, self.game.n_players):
+            digits[:, k] = self.symmetry.permute(digits[:, k], k, rng)
         return digits @ self.game.strides
 
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """R of the joint action with every partner's action permuted."""
         return self.game.flat[self._permuted(actions, rng)]
 
-    def expected(self, action: int, rng: np.random.Generator, samples: int = 4096) -> float:
-        """E_phi R(a_0, phi(a_1), ...), by Monte Carlo with ``samples`` draws."""
-        return float(self.rewards(np.full(samples, action, dtype=np.int64), rng).mean())
+    def exhaust(self, actions: np.ndarray) -> tuple[np.ndarray, int]:
+        """E_phi R(a_0, phi(a_1), ...) over every partner image, weighted by its chance."""
+        game = self.game
+        owner = np.arange(actions.size)
+        child = actions.astype(np.int64)
+        weight = np.ones(actions.size)
+        for k in range(1, game.n_players):
+            sizes, cols, weights = self._support[k]
+            dk = game.digits[child, k].astype(np.int64)
+            sz = sizes[dk]
+            rep = np.repeat(np.arange(child.size), sz)
+            j = np.arange(rep.size) - np.repeat(np.cumsum(sz) - sz, sz)
+            new = cols[dk[rep], j]
+            weight = weight[rep] * weights[dk[rep], j]
+            child = child[rep] + (new - dk[rep]) * game.strides[k]
+            owner = owner[rep]
+        values = np.bincount(owner, weights=game.flat[child] * weight, minlength=actions.size)
+        return values, int(child.size)
 
 
 class _Astop(_SelfPlay):
     """
     ASTOP's equivalence-class bookkeeping and crossover, vectorised.
 
-    The hashmap from reward to trajectories is stored flat: rewards are grouped into keys by
-    sorting every joint reward of the game and starting a new key wherever two neighbours
-    differ by more than the game's tolerance (so rewards within tolerance share a key). Key k
-    owns the slice ``members[offset[k] : offset[k] + count[k]]``, the joint actions executed
-    so far whose reward has key k, in order of first execution.
+    The hashmap from reward to trajectories is stored flat: rewards are grouped into keys as in
+    :attr:`Game.reward_classes` (rewards within the game's tolerance share a key). Key k owns
+    the slice ``members[offset[k] : offset[k] + count[k]]``, the joint actions executed so far
+    whose reward has key k, in order of first execution.
     """
 
     def __init__(self, game: Game) -> None:
         super().__init__(game)
-        order = np.argsort(game.flat, kind='stable')
-        ranked = game.flat[order]
-        breaks = np.empty(game.size, dtype=bool)
-        breaks[0] = True
-        np.greater(np.diff(ranked), game.tolerance, out=breaks[1:])
-        key = np.empty(game.size, dtype=np.int64)
-        key[order] = np.cumsum(breaks) - 1
+        key, _, offsets = game.reward_classes
         self.key = key
-        self.offset = np.flatnonzero(breaks)
+        self.offset = offsets[:-1]
         self.count = np.zeros(len(self.offset), dtype=np.int64)
         self.members = np.full(game.size, -1, dtype=np.int64)
         self.seen = np.zeros(game.size, dtype=bool)
-        diffs = game.digits.astype(np.int64)
-        self._digits = diffs
+        self._digits = game.digits.astype(np.int64)
         self._bit_shifts = np.arange(game.n_players, dtype=np.int64)
+        self._masks = (np.arange(1 << game.n_players)[:, None] >> self._bit_shifts) & 1
 
-    def track(self, actions: np.ndarray) -> None:
+    def track(self, actions: np.ndarray, distinct: bool = False) -> None:
         """trackEquivalent: add joint actions not seen before to their reward's class."""
-        fresh = np.unique(actions)
+        fresh = actions if distinct else np.unique(actions)
         fresh = fresh[~self.seen[fresh]]
         if fresh.size == 0:
             return
@@ -186,6 +270,36 @@ class _Astop(_SelfPlay):
         rank = np.arange(keys.size) - np.repeat(first, sizes)
         self.members[self.offset[keys] + self.count[keys] + rank] = fresh
         self.count[keys[first]] += sizes
+
+    def outcomes(self) -> np.ndarray:
+        """1 for a class of one; else a bound, (class size - 1) * 2^n + 1."""
+        c = self.count[self.key]
+        return np.where(c <= 1, 1, (c - 1) * (1 << self.game.n_players) + 1)
+
+    def pools(self) -> np.ndarray:
+        """ASTOP pools its standard deviation over each reward class."""
+        return self.key
+
+    def exact_outcomes(self, actions: np.ndarray, limit: int = 256) -> np.ndarray:
+        """
+        Sum over the class of 2^|D|, the distinct children :meth:`exhaust` executes.
+
+        Counted for classes of at most ``limit`` members; larger ones keep the bound.
+        """
+        out = self.outcomes()[actions].copy()
+        counts = self.count[self.key[actions]]
+        small = np.flatnonzero((counts > 1) & (counts <= limit))
+        if small.size:
+            act = actions[small]
+            keys = self.key[act]
+            c = counts[small]
+            owner = np.repeat(np.arange(small.size), c)
+            pos = np.arange(owner.size) - np.repeat(np.cumsum(c) - c, c)
+            b = self.members[self.offset[keys[owner]] + pos]
+            differ = (self._digits[act[owner]] != self._digits[b]).sum(axis=1)
+            out[small] = np.bincount(owner, weights=np.left_shift(1, differ),
+                                     minlength=small.size).astype(np.int64)
+        return out
 
     def sample_equivalent(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """sampleEquivalent: for each action a uniformly drawn member of its class."""
@@ -201,10 +315,43 @@ class _Astop(_SelfPlay):
         return a + (bits * step).sum(axis=1)
 
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Algorithm 1 for a batch: track, sample equivalents, cross over, child rewards."""
-        self.track(actions)
+        """Algorithm 1's learning step for a batch: sample equivalents, cross over."""
         partners = self.sample_equivalent(actions, rng)
         return self.game.flat[self.crossover(actions, partners, rng)]
+
+    def exhaust(self, actions: np.ndarray, chunk: int = 1 << 16) -> tuple[np.ndarray, int]:
+        """
+        Exact expected child reward of each action over its class and every crossover.
+
+        For each partner b the children differ only in the seats where a and b differ, D, so
+        the 2^|D| distinct children are executed once each, weighted 1 / (|class| 2^|D|).
+        """
+        game = self.game
+        n = game.n_players
+        full = (1 << n) - 1
+        keys = self.key[actions]
+        counts = np.maximum(self.count[keys], 1)
+        values = np.zeros(actions.size)
+        executed = 0
+        pair_owner = np.repeat(np.arange(actions.size), counts)
+        pos = np.arange(pair_owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        for lo in range(0, pair_owner.size, chunk):
+            owner = pair_owner[lo:lo + chunk]
+            a = actions[owner].astype(np.int64)
+            cls = self.count[keys[owner]]
+            b = np.where(cls > 0, self.members[self.offset[keys[owner]] + pos[lo:lo + chunk]], a)
+            da, db = self._digits[a], self._digits[b]
+            differ = ((da != db) << self._bit_shifts).sum(axis=1)
+            keep = (np.arange(1 << n)[None, :] | differ[:, None]) == full
+            step = (db - da) * game.strides
+            child = a[:, None] + step @ (1 - self._masks).T
+            distinct = np.left_shift(1, np.bitwise_count(differ.astype(np.uint64)).astype(
+                np.int64))
+            weight = 1.0 / (counts[owner] * distinct)
+            sums = (game.flat[child] * keep).sum(axis=1) * weight
+            values += np.bincount(owner, weights=sums, minlength=actions.size)
+            executed += int(keep.sum())
+        return values, executed
 
     def class_of(self, action: int) -> np.ndarray:
         """Return the joint actions tracked so far in ``action``'s equivalence class."""
@@ -215,23 +362,15 @@ class _Astop(_SelfPlay):
         """
         Return the expected child reward of ``action`` given the classes tracked so far.
 
-        Exact over every class member and crossover mask, or Monte Carlo when that exceeds
-        ``limit``.
+        Exact over every class member and crossover, or Monte Carlo with ``limit`` draws when
+        the class is larger than ``limit`` / 2^n.
         """
         members = self.class_of(action)
-        if members.size == 0:
-            members = np.array([action])
-        n = self.game.n_players
-        masks = np.arange(1 << n)
-        if members.size * masks.size <= limit:
-            partners = np.repeat(members, masks.size)
-            bits = (np.tile(masks, members.size)[:, None] >> self._bit_shifts) & 1
-        else:
-            partners = members[rng.integers(0, members.size, size=limit)]
-            bits = (rng.integers(0, 1 << n, size=limit)[:, None] >> self._bit_shifts) & 1
-        a = np.full(partners.size, action, dtype=np.int64)
-        step = (self._digits[partners] - self._digits[a]) * self.game.strides
-        return float(self.game.flat[a + (bits * step).sum(axis=1)].mean())
+        if members.size << self.game.n_players <= limit:
+            return float(self.exhaust(np.array([action], dtype=np.int64))[0][0])
+        partners = members[rng.integers(0, members.size, size=limit)]
+        child = self.crossover(np.full(limit, action, dtype=np.int64), partners, rng)
+        return float(self.game.flat[child].mean())
 
     def classes(self) -> dict[float, np.ndarray]:
         """Return the hashmap: representative reward of each non-empty class -> its members."""
@@ -240,6 +379,48 @@ class _Astop(_SelfPlay):
             members = self.members[self.offset[k]:self.offset[k] + self.count[k]]
             out[float(self.game.flat[members[0]])] = members.copy()
         return out
+
+
+class _Vsop(_OtherPlay):
+    """VSOP: OP under the symmetries verified on the sampled rewards (module docstring)."""
+
+    def __init__(self, game: Game, search_budget: int) -> None:
+        super().__init__(game, None)
+        self.search_budget = search_budget
+        self.observed = np.full(game.size, np.nan)
+
+    def finish_sweep(self, observed: np.ndarray) -> None:
+        """Search the symmetries of the sampled reward table; learn OP under them."""
+        self.observed = observed
+        table = observed.reshape(self.game.n_actions)
+        self._use(SymmetrySet.searched(self.game, table, 'verified', self.search_budget))
+
+    def outcomes(self) -> np.ndarray:
+        """Before the sweep ends every draw is the identity (SP); then OP's."""
+        if self.symmetry is None:
+            return np.ones(self.game.size, dtype=np.int64)
+        return super().outcomes()
+
+    def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Return the rewards of OP's learning step under the verified group (SP's before)."""
+        if self.symmetry is None:
+            return self.game.flat[actions]
+        return super().rewards(actions, rng)
+
+    def exhaust(self, actions: np.ndarray) -> tuple[np.ndarray, int]:
+        """Return OP's exact values under the verified group (R before it is known)."""
+        if self.symmetry is None:
+            return self.game.flat[actions], int(actions.size)
+        return super().exhaust(actions)
+
+    def canonical(self, actions: np.ndarray) -> np.ndarray:
+        """Keep the tied actions with the smallest label-free name."""
+        if self.symmetry is None or actions.size < 2:
+            return actions
+        group = self.symmetry.group
+        names = [group.describe_joint(self.game.digits[a]) for a in actions]
+        best = min(names)
+        return actions[[i for i, name in enumerate(names) if name == best]]
 
 
 @dataclasses.dataclass(eq=False)
@@ -253,19 +434,24 @@ class TrainResult:
     action: int
     """Flat index of the joint action the policy commits to."""
     q: np.ndarray
-    """Value estimate per flat joint action (raw reward units; NaN where never executed)."""
+    """Value estimate per flat joint action (raw reward units; NaN where never learned)."""
     counts: np.ndarray
-    """How often each flat joint action was executed."""
+    """Learning-step draws per flat joint action (the sweep's execution not included)."""
+    exact: np.ndarray
+    """Per flat joint action, whether Q is exact (every draw of its learning step evaluated)."""
     iterations: int
-    """Joint-action samples trained on."""
-    batch_size: int
-    """Iterations per batch."""
+    """Iterations trained on (sweep and learning)."""
+    decided: bool
+    """True when learning stopped because every remaining candidate was exact, False when
+    the budget ran out first."""
     symmetry: SymmetrySet | None
-    """OP's symmetry set (None for other learners)."""
+    """OP's symmetry set or VSOP's verified group (None for other learners)."""
     astop: _Astop | None
     """ASTOP's final equivalence classes (None for other learners)."""
     curve: list[tuple[int, int, float]]
     """Checkpoints: (iteration, greedy flat action, its expected training reward, raw)."""
+    learner: _SelfPlay | None = dataclasses.field(default=None, repr=False)
+    """The learner object (its rule gives :meth:`training_reward`)."""
 
     @property
     def joint(self) -> tuple[int, ...]:
@@ -276,105 +462,252 @@ class TrainResult:
         """
         Return the expected raw reward of the committed action.
 
-        The expectation is under the learner's own training rule (SP: R(a); OP: over the
-        symmetries; ASTOP: over crossovers with its final classes).
+        The expectation is exact under the learner's own training rule (SP: R(a); OP and VSOP:
+        over the symmetries; ASTOP: over crossovers with its final classes).
         """
-        if self.curve and self.curve[-1][0] == self.iterations:
-            return self.curve[-1][2]
-        return _learner_expectation(self, self.action)
-
-
-def _learner_expectation(result: TrainResult, action: int) -> float:
-    rng = np.random.default_rng([result.config.seed, 1])
-    if result.config.algorithm == 'OP':
-        return _OtherPlay(result.game, result.symmetry).expected(action, rng)
-    if result.config.algorithm == 'ASTOP':
-        return result.astop.expected(action, rng)
-    return float(result.game.flat[action])
+        if self.learner is None:
+            return float(self.game.flat[self.action])
+        return self.learner.expected(self.action, np.random.default_rng([self.config.seed, 1]))
 
 
 def _greedy(q: np.ndarray, priority: np.ndarray, tolerance: float) -> int:
-    best = q.max()
+    best = np.nanmax(q)
     ties = np.flatnonzero(q >= best - tolerance)
     if ties.size == 1:
         return int(ties[0])
     return int(ties[np.argmax(priority[ties])])
 
 
+def _make_learner(game: Game, config: TrainConfig) -> _SelfPlay:
+    if config.algorithm == 'OP':
+        return _OtherPlay(game, SymmetrySet.from_source(game, config.symmetries))
+    if config.algorithm == 'ASTOP':
+        return _Astop(game)
+    if config.algorithm == 'VSOP':
+        return _Vsop(game, config.search_budget)
+    return _SelfPlay(game)
+
+
+class _Elimination:
+    """
+    Samples, confidence bounds and the surviving candidates of the learning phase.
+
+    The standard deviation of a joint action's learning-step reward is estimated within
+    actions (each action's samples about its own mean) and pooled over the action's pool,
+    shrunk towards the within-action estimate over every pool with the weight of
+    :data:`POOL_MIN` samples; before any action has two samples it is the deviation of all
+    samples taken. It never falls below 1% of the range of rewards seen. A dropped candidate
+    is never taken back.
+    """
+
+    def __init__(self, game: Game, learner: _SelfPlay, observed: np.ndarray,
+                 confidence: float) -> None:
+        self.game = game
+        self.outcomes = learner.outcomes()
+        self.counted = np.zeros(game.size, dtype=bool)
+        self.exact = self.outcomes <= 1
+        self.q = np.where(self.exact, observed, np.nan)
+        self.n = np.zeros(game.size, dtype=np.int64)
+        self.sums = np.zeros(game.size)
+        self.squares = np.zeros(game.size)
+        _, self.pool = np.unique(learner.pools(), return_inverse=True)
+        pools = int(self.pool.max()) + 1
+        self.within = np.zeros(pools)
+        self.dof = np.zeros(pools)
+        self.total = np.zeros(3)
+        self.z = confidence
+        self.floor = 0.01 * max(float(np.ptp(observed)), game.tolerance)
+        self.alive = np.flatnonzero(~self.exact)
+        self.best_exact = float(np.max(self.q[self.exact])) if self.exact.any() else -np.inf
+
+    def add(self, actions: np.ndarray, draws: np.ndarray, rewards: np.ndarray) -> None:
+        """Add ``draws[i]`` samples of ``actions[i]`` (distinct), rewards in that order."""
+        starts = np.r_[0, np.cumsum(draws)[:-1]]
+        sums = np.add.reduceat(rewards, starts)
+        squares = np.add.reduceat(rewards * rewards, starts)
+        pool = self.pool[actions]
+        size = self.within.size
+        old_n = self.n[actions]
+        had = old_n > 0
+        old_within = np.where(had, self.squares[actions] - self.sums[actions] ** 2
+                              / np.maximum(old_n, 1), 0.0)
+        self.n[actions] += draws
+        self.sums[actions] += sums
+        self.squares[actions] += squares
+        n = self.n[actions]
+        new_within = np.maximum(self.squares[actions] - self.sums[actions] ** 2 / n, 0.0)
+        self.within += np.bincount(pool, weights=new_within - np.maximum(old_within, 0.0),
+                                   minlength=size)
+        self.dof += np.bincount(pool, weights=(n - 1) - np.maximum(old_n - 1, 0),
+                                minlength=size)
+        self.total += (draws.sum(), sums.sum(), squares.sum())
+        self.q[actions] = self.sums[actions] / n
+
+    def set_exact(self, actions: np.ndarray, values: np.ndarray) -> None:
+        """Record exhaustively evaluated actions (they leave the alive set)."""
+        self.q[actions] = values
+        self.exact[actions] = True
+        self.best_exact = max(self.best_exact, float(values.max()))
+        self.alive = self.alive[~self.exact[self.alive]]
+
+    def sd(self, actions: np.ndarray) -> np.ndarray:
+        """Return the standard deviation the bounds of ``actions`` use."""
+        if self.dof.sum() >= 1:
+            prior = self.within.sum() / self.dof.sum()
+        else:
+            count, total, squares = self.total
+            prior = max(squares - total * total / max(count, 1), 0.0) / max(count - 1, 1)
+        pool = self.pool[actions]
+        var = (self.within[pool] + POOL_MIN * prior) / (self.dof[pool] + POOL_MIN)
+        return np.maximum(np.sqrt(var), self.floor)
+
+    def prune(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Drop the alive actions whose upper bound is below the best lower bound."""
+        alive = self.alive
+        half = self.z * self.sd(alive) / np.sqrt(np.maximum(self.n[alive], 1))
+        q = np.where(self.n[alive] > 0, self.q[alive], 0.0)
+        half[self.n[alive] == 0] = np.inf
+        lower, upper = q - half, q + half
+        best = max(self.best_exact, float(lower.max()) if alive.size else -np.inf)
+        keep = upper >= best - self.game.tolerance
+        self.alive = alive[keep]
+        return lower[keep], upper[keep], best
+
+    def greedy(self, priority: np.ndarray) -> int:
+        """Return the current greedy action: argmax of Q over exact and alive actions."""
+        q = np.where(self.exact, self.q, -np.inf)
+        q[self.alive] = np.where(self.n[self.alive] > 0, self.q[self.alive], -np.inf)
+        return _greedy(q, priority, self.game.tolerance)
+
+
 def train(game: Game, config: TrainConfig, rng: np.random.Generator,
           checkpoints: Sequence[int] = (),
           progress: Callable[[int], None] | None = None) -> TrainResult:
     """
-    Train one policy on ``game``.
+    Train one policy on ``game`` (the schedule is in the module docstring).
 
     :param game: any cooperative normal-form game (a location game or a payoff table).
     :param config: the run's hyper-parameters (validated here).
     :param rng: the generator every random draw of the run comes from.
     :param checkpoints: iterations after which to record the greedy action and its expected
-        training reward (for learning curves); evaluation draws come from a separate stream
-        so checkpoints do not change the policy.
-    :param progress: called with the number of iterations done after each batch.
+        training reward (for learning curves); a checkpoint falling inside a round is recorded
+        after that round, one after the run ends with the committed action. Evaluation draws
+        come from a separate stream, so checkpoints do not change the policy.
+    :param progress: called with the number of iterations done after each round.
     :returns: the trained policy's :class:`TrainResult`.
     """
     config.validate()
-    iterations, batch = config.budget(game)
+    budget = config.budget(game)
+    size = game.size
+    if budget < 2 * size and config.algorithm != 'RANDOM':
+        raise ConfigError(f'iterations {budget} must be at least twice the {size} joint actions '
+                          f'of {game.name} (a tracking sweep and a first learning sample each)')
     eval_rng = rng.spawn(1)[0]
-    algorithm = config.algorithm
-    symmetry = None
-    if algorithm == 'OP':
-        symmetry = SymmetrySet.from_source(game, config.symmetries)
-        learner: _SelfPlay = _OtherPlay(game, symmetry)
-    elif algorithm == 'ASTOP':
-        learner = _Astop(game)
-    else:
-        learner = _SelfPlay(game)
-
-    q = np.full(game.size, -np.inf)
-    sums = np.zeros(game.size)
-    counts = np.zeros(game.size, dtype=np.int64)
-    curve: list[tuple[int, int, float]] = []
-    if algorithm == 'RANDOM':
-        action = int(rng.integers(game.size))
-        counts[action] = 1
+    if config.algorithm == 'RANDOM':
+        action = int(rng.integers(size))
+        q = np.full(size, np.nan)
         q[action] = game.flat[action]
-        result_q = np.where(np.isfinite(q), q, np.nan)
+        counts = np.zeros(size, dtype=np.int64)
+        counts[action] = 1
         curve = [(c, action, float(game.flat[action])) for c in sorted(set(checkpoints))]
-        return TrainResult(config, game, action, result_q, counts, 0, batch, None, None, curve)
+        return TrainResult(config, game, action, q, counts, counts > 0, 0, True, None, None,
+                           curve)
 
-    priority = rng.permutation(game.size)
-    stream = rng.permutation(game.size)
-    cursor = 0
-    pending = sorted({int(c) for c in checkpoints if 0 < c <= iterations})
-    decay = max(1, int(round(config.explore_fraction * iterations)))
-    greedy = -1
-    done = 0
-    while done < iterations:
-        size = min(batch, iterations - done)
-        eps = 1.0 if greedy < 0 else max(config.epsilon_end,
-                                         1.0 - (1.0 - config.epsilon_end) * done / decay)
-        n_explore = size if eps >= 1.0 else int(rng.binomial(size, eps))
-        explore = np.empty(n_explore, dtype=np.int64)
-        filled = 0
-        while filled < n_explore:
-            if cursor == game.size:
-                stream = rng.permutation(game.size)
-                cursor = 0
-            take = min(n_explore - filled, game.size - cursor)
-            explore[filled:filled + take] = stream[cursor:cursor + take]
-            cursor += take
-            filled += take
-        actions = np.concatenate([explore, np.full(size - n_explore, greedy, dtype=np.int64)])
-        rewards = learner.rewards(actions, rng)
-        np.add.at(sums, actions, rewards)
-        np.add.at(counts, actions, 1)
-        touched = np.unique(actions)
-        q[touched] = sums[touched] / counts[touched]
-        greedy = _greedy(q, priority, game.tolerance)
-        done += size
+    learner = _make_learner(game, config)
+    priority = rng.permutation(size)
+    sweep = rng.permutation(size)
+    pending = sorted({int(c) for c in checkpoints if c > 0})
+    curve: list[tuple[int, int, float]] = []
+
+    def record(done: int, greedy: int) -> None:
         while pending and pending[0] <= done:
             curve.append((pending.pop(0), greedy, learner.expected(greedy, eval_rng)))
         if progress is not None:
             progress(done)
-    result_q = np.where(counts > 0, q, np.nan)
-    return TrainResult(config, game, greedy, result_q, counts, iterations, batch, symmetry,
-                       learner if isinstance(learner, _Astop) else None, curve)
+
+    # 1. The tracking sweep, in pieces ending at the checkpoints that fall inside it.
+    observed = np.full(size, np.nan)
+    cuts = [c for c in pending if c < size] + [size]
+    done = 0
+    for cut in cuts:
+        part = sweep[done:cut]
+        learner.track(part, distinct=True)
+        observed[part] = game.flat[part]
+        done = cut
+        if pending and pending[0] <= done:
+            record(done, _greedy(np.where(np.isnan(observed), -np.inf, observed), priority,
+                                 game.tolerance))
+    learner.finish_sweep(observed)
+
+    # 2. Successive elimination.
+    state = _Elimination(game, learner, observed, config.confidence)
+    first = state.alive
+    if first.size:
+        state.add(first, np.ones(first.size, dtype=np.int64), learner.rewards(first, rng))
+        done += first.size
+    decided = False
+    while True:
+        if pending and pending[0] <= done:
+            record(done, state.greedy(priority))
+        elif progress is not None:
+            progress(done)
+        lower, upper, best = state.prune()
+        open_ = state.alive
+        if open_.size == 0:
+            decided = True
+            break
+        if done >= budget:
+            break
+        order = np.argsort(-upper, kind='stable')
+        open_, lower = open_[order], lower[order]
+        n = state.n[open_]
+        unknown = open_[~state.counted[open_]]
+        if unknown.size:
+            state.outcomes[unknown] = learner.exact_outcomes(unknown)
+            state.counted[unknown] = True
+        full = state.outcomes[open_] <= np.maximum(config.exhaust, 2 * n)
+        # Sampling cannot drop the candidate that holds the best lower bound: evaluate all
+        # its draws unless that takes much of the budget.
+        full |= (lower >= best - game.tolerance) & (
+            state.outcomes[open_] <= (budget - done) // 16)
+        # Once Q and its deviation are estimated from a few samples, evaluate all draws of a
+        # candidate when that is cheaper than the samples its bound still needs.
+        q = state.q[open_]
+        with np.errstate(divide='ignore', over='ignore'):
+            need = np.where(best > q, (config.confidence * state.sd(open_)
+                                       / np.maximum(best - q, 1e-300)) ** 2, np.inf)
+        full |= (n >= 8) & (state.outcomes[open_] <= need - n) & (
+            state.outcomes[open_] <= (budget - done) // 16)
+        whole, more = open_[full], open_[~full]
+        if whole.size:
+            fits = np.cumsum(state.outcomes[whole]) <= budget - done
+            fits[0] = True
+            whole = whole[fits]
+            values, cost = learner.exhaust(whole)
+            state.set_exact(whole, values)
+            done += cost
+        if more.size and done < budget:
+            draws = np.maximum((state.n[more] + 1) // 2, 1)
+            fits = np.cumsum(draws) <= budget - done
+            fits[0] = True
+            more, draws = more[fits], draws[fits]
+            actions = np.repeat(more, draws)
+            state.add(more, draws, learner.rewards(actions, rng))
+            done += actions.size
+
+    if decided:
+        ties = np.flatnonzero(state.exact & (state.q >= state.best_exact - game.tolerance))
+        ties = learner.canonical(ties)
+    else:
+        lower, _, best = state.prune()
+        ties = state.alive[lower >= best - game.tolerance]
+        exact = np.flatnonzero(state.exact & (state.q >= best - game.tolerance))
+        ties = np.concatenate([ties, exact])
+    action = int(ties[np.argmax(priority[ties])])
+    record(done, action)
+    for c in pending:
+        curve.append((c, action, learner.expected(action, eval_rng)))
+    symmetry = getattr(learner, 'symmetry', None)
+    return TrainResult(config, game, action, state.q, state.n, state.exact.copy(), done,
+                       decided, symmetry, learner if isinstance(learner, _Astop) else None,
+                       curve, learner)
