@@ -40,6 +40,13 @@ def test_twins_are_exact_symmetries():
             assert np.allclose(u, u[:, :1])
 
 
+def test_both_collision_rules_draw_the_same_graphs():
+    stated = random_game(4, 7, graph_rng(0, 4, 7, 3))
+    colliders = random_game(4, 7, graph_rng(0, 4, 7, 3), scoring='colliders')
+    assert stated.graph.fingerprint == colliders.graph.fingerprint
+    assert colliders.scoring == 'colliders' and colliders.max_reward >= stated.max_reward
+
+
 def test_impossible_cell():
     with pytest.raises(ConfigError, match=r'1 <= robots <= locations, got \(4, 3\)'):
         random_game(4, 3, np.random.default_rng(0))

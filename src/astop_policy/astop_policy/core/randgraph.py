@@ -15,11 +15,19 @@ nodes and ``n_locations`` locations in three steps:
    edge to every neighbour of the original with the same cost, and no edge to the original;
    it is drawn 0.3 m away. A twin and its original are interchangeable (equal value, equal
    path cost from every start), so the graph has the symmetries the paper is about; graphs
-   drawn with t = 0 usually have none. The few value levels make equal location values
-   common, while the continuous costs keep unrelated joint actions from tying in reward
-   by accident (which would put unrelated joint actions into one ASTOP class).
-3. Rejection. A graph whose best joint reward is not positive (rewards could not be
-   normalised) is discarded and the generator draws again from the same stream.
+   drawn with t = 0 usually have none.
+3. Rejection. A graph whose best joint reward under the paper's stated collision rule is
+   not positive (rewards could not be normalised) is discarded and the generator draws
+   again from the same stream; so both collision rules see the same graphs.
+
+Ties the location symmetries do not explain are common, not rare: values take four levels and
+costs are sums of edge lengths rounded to 0.01 m, so joint rewards lie on a grid of 0.01 / n
+and many unrelated collision-free joint actions share a reward (and so an ASTOP class), some
+of them at the best reward, including two robots swapping destinations. A path through a
+location to another can also make two locations' value minus cost equal from every start
+with different values, a symmetry of the payoff that the location rule does not count.
+:func:`astop_policy.core.ties.tie_stats` measures all of these per graph (docs/results.md
+reports them per Table 1 cell).
 
 Everything is drawn from the Generator passed
 in; :func:`graph_rng` derives one per (seed, robots, locations, index).
@@ -30,7 +38,7 @@ from __future__ import annotations
 import math
 
 from astop_policy.core.errors import ConfigError, GameError
-from astop_policy.core.game import LocationGame
+from astop_policy.core.game import LocationGame, SCORING_RULES
 from astop_policy.core.graph import graph_from_dict
 import numpy as np
 
@@ -86,7 +94,7 @@ def _draw(n: int, m: int, rng: np.random.Generator) -> dict:
 
 
 def random_game(n_robots: int, n_locations: int, rng: np.random.Generator,
-                max_tries: int = 1000) -> LocationGame:
+                max_tries: int = 1000, scoring: str = 'stated') -> LocationGame:
     """
     Draw one random graph (see the module docstring) and return its game.
 
@@ -94,17 +102,21 @@ def random_game(n_robots: int, n_locations: int, rng: np.random.Generator,
     :param n_locations: number of locations, >= n_robots.
     :param rng: the generator to draw from.
     :param max_tries: rejection-sampling bound.
+    :param scoring: the game's collision rule (the graph drawn does not depend on it).
     :returns: the location game; its graph is ``game.graph``.
-    :raises ConfigError: for impossible sizes or when no valid graph is found.
+    :raises ConfigError: for impossible sizes, an unknown rule, or when no valid graph is found.
     """
     if n_robots < 1 or n_locations < n_robots:
         raise ConfigError(f'random graphs need 1 <= robots <= locations, got '
                           f'({n_robots}, {n_locations})')
+    if scoring not in SCORING_RULES:
+        raise ConfigError(f'scoring must be one of {SCORING_RULES}, got {scoring!r}')
     for _ in range(max_tries):
         graph = graph_from_dict(_draw(n_robots, n_locations, rng), '<random>')
         try:
-            return LocationGame(graph)
+            game = LocationGame(graph)
         except GameError:
             continue
+        return game if scoring == 'stated' else LocationGame(graph, scoring)
     raise ConfigError(f'no random ({n_robots}, {n_locations}) graph with a positive best '
                       f'joint reward in {max_tries} tries')
