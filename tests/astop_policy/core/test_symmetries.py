@@ -66,9 +66,8 @@ def test_the_three_cycle_is_found():
 
 
 def test_search_bounded_by_its_budget_says_so():
-    payoff = np.eye(10)
-    payoff[9, 9] = 0.9
-    sym = SymmetrySet.searched(Game(payoff), budget=3)
+    # no exchange of two levers is a symmetry of the 3-cycle game, so the search must refine
+    sym = SymmetrySet.searched(cycle_game(), budget=2)
     assert not sym.complete
     assert 'CUT SHORT' in sym.describe() and 'may be larger' in sym.describe()
 

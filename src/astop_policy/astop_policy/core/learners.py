@@ -156,6 +156,10 @@ class _SelfPlay:
         """Return how many draws :meth:`exhaust` evaluates for each action (the bound here)."""
         return self.outcomes()[actions]
 
+    def fewest_outcomes(self, actions: np.ndarray) -> np.ndarray:
+        """Return a lower bound on :meth:`exact_outcomes`, cheaply."""
+        return self.outcomes()[actions]
+
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Rewards one learning-step draw of each action sees."""
         return self.game.flat[actions]
@@ -252,6 +256,8 @@ class _Astop(_SelfPlay):
         self.members = np.full(game.size, -1, dtype=np.int64)
         self.seen = np.zeros(game.size, dtype=bool)
         self._digits = game.digits.astype(np.int64)
+        self._parts = (self._digits * game.strides).astype(np.int32 if game.size < 2 ** 31
+                                                           else np.int64)
         self._bit_shifts = np.arange(game.n_players, dtype=np.int64)
         self._masks = (np.arange(1 << game.n_players)[:, None] >> self._bit_shifts) & 1
 
@@ -279,6 +285,11 @@ class _Astop(_SelfPlay):
     def pools(self) -> np.ndarray:
         """ASTOP pools its standard deviation over each reward class."""
         return self.key
+
+    def fewest_outcomes(self, actions: np.ndarray) -> np.ndarray:
+        """Each other class member differs in at least one seat: 2 (size - 1) + 1 children."""
+        c = self.count[self.key[actions]]
+        return np.where(c <= 1, 1, 2 * c - 1)
 
     def exact_outcomes(self, actions: np.ndarray, limit: int = 256) -> np.ndarray:
         """
@@ -310,9 +321,12 @@ class _Astop(_SelfPlay):
     def crossover(self, a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Child joint actions taking each seat's action from a or b with probability 1/2."""
         n = self.game.n_players
-        bits = (rng.integers(0, 1 << n, size=a.size)[:, None] >> self._bit_shifts) & 1
-        step = (self._digits[b] - self._digits[a]) * self.game.strides
-        return a + (bits * step).sum(axis=1)
+        mask = rng.integers(0, 1 << n, size=a.size)
+        from_a, from_b = self._parts[a], self._parts[b]
+        child = np.zeros(a.size, dtype=np.int64)
+        for k in range(n):
+            child += np.where((mask >> k) & 1, from_b[:, k], from_a[:, k])
+        return child
 
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Algorithm 1's learning step for a batch: sample equivalents, cross over."""
@@ -661,23 +675,29 @@ def train(game: Game, config: TrainConfig, rng: np.random.Generator,
         order = np.argsort(-upper, kind='stable')
         open_, lower = open_[order], lower[order]
         n = state.n[open_]
-        unknown = open_[~state.counted[open_]]
-        if unknown.size:
-            state.outcomes[unknown] = learner.exact_outcomes(unknown)
-            state.counted[unknown] = True
-        full = state.outcomes[open_] <= np.maximum(config.exhaust, 2 * n)
-        # Sampling cannot drop the candidate that holds the best lower bound: evaluate all
-        # its draws unless that takes much of the budget.
-        full |= (lower >= best - game.tolerance) & (
-            state.outcomes[open_] <= (budget - done) // 16)
-        # Once Q and its deviation are estimated from a few samples, evaluate all draws of a
-        # candidate when that is cheaper than the samples its bound still needs.
         q = state.q[open_]
         with np.errstate(divide='ignore', over='ignore'):
             need = np.where(best > q, (config.confidence * state.sd(open_)
                                        / np.maximum(best - q, 1e-300)) ** 2, np.inf)
-        full |= (n >= 8) & (state.outcomes[open_] <= need - n) & (
-            state.outcomes[open_] <= (budget - done) // 16)
+        leader = lower >= best - game.tolerance
+        spare = (budget - done) // 16
+
+        def evaluate_all(outcomes: np.ndarray) -> np.ndarray:
+            # Few draws; or the candidate holds the best lower bound, which sampling cannot
+            # drop; or, once Q and its deviation rest on a few samples, evaluating all draws
+            # costs less than the samples its bound still needs.
+            return ((outcomes <= np.maximum(config.exhaust, 2 * n))
+                    | (leader & (outcomes <= spare))
+                    | ((n >= 8) & (outcomes <= need - n) & (outcomes <= spare)))
+
+        full = evaluate_all(state.outcomes[open_])
+        # Outcome counts start as bounds: count exactly (a pass over the class) only where
+        # the count's lower bound would already qualify.
+        maybe = ~full & ~state.counted[open_] & evaluate_all(learner.fewest_outcomes(open_))
+        if maybe.any():
+            state.outcomes[open_[maybe]] = learner.exact_outcomes(open_[maybe])
+            state.counted[open_[maybe]] = True
+            full[maybe] = evaluate_all(state.outcomes[open_])[maybe]
         whole, more = open_[full], open_[~full]
         if whole.size:
             fits = np.cumsum(state.outcomes[whole]) <= budget - done

@@ -160,7 +160,8 @@ def payoff_group(table: np.ndarray, tolerance: float, budget: int = SEARCH_BUDGE
     are discrete; a discrete pair defines one permutation per seat, which is kept only when it
     leaves every entry of the table unchanged. The pairs tried are those inside one colour cell,
     skipping pairs already joined by the symmetries found, so the orbits come out exact when
-    the search completes. Exhaustive backtracking, bounded by ``budget`` refinement passes.
+    the search completes. Exhaustive backtracking, bounded by ``budget`` refinement passes; the
+    exchange of x and y in every seat where they share a colour is tried first.
 
     :param table: payoff array, one axis per seat.
     :param tolerance: absolute reward tolerance.
@@ -213,6 +214,18 @@ def payoff_group(table: np.ndarray, tolerance: float, budget: int = SEARCH_BUDGE
         perm = tuple(perm)
         return perm if invariant(perm) else None
 
+    def swap(colours: list[np.ndarray], x: int, y: int):  # noqa: ANN202
+        # The cheapest candidate first: exchange x and y in every seat where both exist with
+        # one colour (a location swapped for every robot, a lever for every player).
+        perm = []
+        for j in range(n):
+            p = np.arange(shape[j])
+            if max(x, y) < shape[j] and colours[j][x] == colours[j][y]:
+                p[[x, y]] = p[[y, x]]
+            perm.append(p)
+        perm = tuple(perm)
+        return perm if invariant(perm) else None
+
     complete = True
     colours = refiner.refine(start, bounded=False)
     try:
@@ -224,8 +237,10 @@ def payoff_group(table: np.ndarray, tolerance: float, budget: int = SEARCH_BUDGE
                     for y in remaining[1:]:
                         if find(k, y) == find(k, x):
                             continue
-                        perm = extend(_individualise(colours, k, x, 0),
-                                      _individualise(colours, k, y, 0), 1)
+                        perm = swap(colours, x, y)
+                        if perm is None:
+                            perm = extend(_individualise(colours, k, x, 0),
+                                          _individualise(colours, k, y, 0), 1)
                         if perm is None:
                             continue
                         generators.append(perm)
