@@ -2,19 +2,28 @@
 
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.experiments import (CurveConfig, learning_curves, per_seed_cross_play,
-                                           table1, Table1Config)
+                                           random_bound, table1, Table1Config)
 import numpy as np
 import pytest
 
 
-def test_quick_table1_ranks_astop_above_sp_above_random():
+def test_quick_table1_ranks_the_learners_and_checks_their_convergence():
     config = Table1Config(graphs=40, cells=((2, 5), (3, 7), (4, 9), (4, 7), (3, 9)), workers=2)
     result = table1(config)
     mean = {a: np.mean([result.cross[c][a].mean for c in config.cells])
             for a in config.algorithms}
-    assert mean['ASTOP'] > mean['SP'] > mean['RANDOM']
+    ceiling = np.mean([result.ceiling[c].mean for c in config.cells])
+    assert ceiling >= mean['VSOP'] > mean['OP'] > mean['SP'] > mean['RANDOM']
+    assert mean['ASTOP'] > mean['SP']
     assert all(result.cross[c]['SP'].count == 40 for c in config.cells)
-    assert 'ASTOP' in result.markdown() and result.csv().count('\n') == 1 + 5 * 4
+    for c in config.cells:
+        for a in ('SP', 'OP', 'ASTOP', 'VSOP'):
+            agreed, total, _ = result.agreement[c][a]
+            assert agreed == total, (c, a)
+    text = result.markdown()
+    assert 'VSOP' in text and 'label-free optimum' in text and 'swap tie' in text
+    assert result.csv().count('\n') == 1 + 5 * 6
+    assert result.ties_csv().count('\n') == 1 + 5
 
 
 def test_table1_is_reproducible_and_worker_independent():
@@ -29,7 +38,26 @@ def test_curves_on_fig3_end_at_the_paper_values(fig3):
     assert curves.training['SP'][:, -1] == pytest.approx(1.0)
     assert curves.training['ASTOP'][:, -1] == pytest.approx(0.8)
     assert curves.cross['OP'][:, -1] == pytest.approx(0.8)
+    assert curves.cross['VSOP'][:, -1] == pytest.approx(0.8)
     assert curves.iterations[-1] == 2000
+    assert curves.ceiling.normalised == pytest.approx(0.8)
+    assert all(a.agreed == 8 for a in curves.agreement.values())
+
+
+def test_random_bound_is_the_chance_of_no_collision():
+    assert random_bound(5, 11) == pytest.approx(55440 / 161051)
+    assert random_bound(5, 7) == pytest.approx(2520 / 16807)
+
+
+def test_table1_rejects_an_unknown_scoring_rule():
+    with pytest.raises(ConfigError, match="scoring must be one of .* got 'soft'"):
+        Table1Config(scoring='soft').validate()
+
+
+def test_colliders_rule_scores_random_play_above_the_stated_bound():
+    config = Table1Config(graphs=30, cells=((5, 7),), algorithms=('RANDOM',), workers=1,
+                          scoring='colliders')
+    assert table1(config).cross[(5, 7)]['RANDOM'].mean > random_bound(5, 7)
 
 
 def test_per_seed_cross_play_averages_the_teams_a_seed_is_in(fig3):

@@ -13,14 +13,16 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-COLOURS = {'SP': '#d95f02', 'OP': '#7570b3', 'ASTOP': '#1b9e77', 'RANDOM': '#666666'}
+COLOURS = {'SP': '#d95f02', 'OP': '#7570b3', 'ASTOP': '#1b9e77', 'VSOP': '#e7298a',
+           'RANDOM': '#666666'}
 
 
 def plot_curves(curves: Curves, path: str | os.PathLike[str], title: str) -> None:
     """
     Figures 4 and 6: training and cross-play reward against training iterations.
 
-    Lines are means over seeds, bands one standard deviation over seeds.
+    Lines are means over seeds, bands one standard deviation over seeds; the dashed line is
+    the game's label-free optimum.
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     x = curves.iterations
@@ -31,6 +33,8 @@ def plot_curves(curves: Curves, path: str | os.PathLike[str], title: str) -> Non
             colour = COLOURS.get(algorithm)
             ax.plot(x, mean, label=algorithm, color=colour)
             ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+        ax.axhline(curves.ceiling.normalised, color='black', linestyle='--', linewidth=0.8,
+                   label='label-free optimum' if ax is axes[1] else None)
         ax.set_xscale('log')
         ax.set_xlabel('training iterations (joint-action samples)')
         ax.set_title(label)
