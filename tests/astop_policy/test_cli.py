@@ -26,6 +26,7 @@ def test_crossplay_reports_groups(tmp_path, capsys):
     assert main(['crossplay', str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert 'normalised' in out and 'ASTOP' in out and '(SP, ASTOP)' in out
+    assert 'label-free optimum 0.800' in out
 
 
 def test_bad_graph_is_one_line_and_exit_two(tmp_path, capsys):
@@ -37,8 +38,27 @@ def test_bad_graph_is_one_line_and_exit_two(tmp_path, capsys):
 
 
 def test_bad_option_value_is_reported(capsys):
-    assert main(['train', 'fig3', '--epsilon-end', '3']) == 2
-    assert 'epsilon_end must be in [0, 1]' in capsys.readouterr().err
+    assert main(['train', 'fig3', '--confidence', '-1']) == 2
+    assert 'confidence must be > 0 standard errors' in capsys.readouterr().err
+
+
+def test_bad_scoring_rule_is_reported(capsys):
+    assert main(['train', 'fig3', '--scoring', 'soft']) == 2
+    assert "unknown scoring rule 'soft'" in capsys.readouterr().err
+
+
+def test_verify_checks_policies_of_a_game_file(capsys):
+    assert main(['verify', 'fig3', '--seeds', '4']) == 0
+    out = capsys.readouterr().out
+    assert 'fig3: label-free optimum 0.800; OP-optimal orbit tuples: 1' in out
+    for algorithm in ('SP', 'OP', 'ASTOP', 'VSOP'):
+        assert f'{algorithm:<6} converged 4/4' in out
+
+
+def test_verify_on_random_graphs_reports_agreement_per_cell(capsys):
+    assert main(['verify', '--cells', '2x5', '--graphs', '3', '--workers', '1']) == 0
+    out = capsys.readouterr().out
+    assert '100.00% of 12' in out and 'lowest agreement 100.00%' in out
 
 
 def test_console_error_has_no_traceback(tmp_path):
@@ -57,7 +77,7 @@ def test_options_come_with_their_docstrings():
 
 def test_shipped_policies_regenerate_byte_identical(tmp_path, repo_root):
     written = write_policies(tmp_path)
-    assert len(written) == 120
+    assert len(written) == 180
     for path in written:
         shipped = repo_root / 'policies' / path.relative_to(tmp_path)
         assert shipped.exists(), f'{shipped} missing: run astop policies'

@@ -1,10 +1,13 @@
 """
 ``astop bench``: speed of the learners and of the Table 1 protocol (figures, not tests).
 
-Prints joint-action samples per second of each learner, the time to train one policy of each
-learner on a (5,11) random graph (161,051 joint actions), and the wall time of the full
-Table 1 protocol: measured with ``--full``, otherwise estimated from a sample of graphs per
-cell run the same way (same workers) and scaled to 1200 graphs per cell.
+Prints, for one (5,11) random graph (161,051 joint actions), each learner's iterations per
+second, the iterations it used per joint action and the time to train one policy, and the
+time of the exact objectives; then the wall time of the full Table 1 protocol (training,
+cross-play, the exact objectives, the label-free optimum and the tie statistics of every
+graph): measured with ``--full``, otherwise estimated from a sample of graphs per cell run the
+same way (same workers) and scaled to 1200 graphs per cell. The machine's load average is
+printed before and after, since other processes share the cores.
 """
 
 from __future__ import annotations
@@ -12,13 +15,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import pathlib
 import platform
 import statistics
 import time
 
 from astop_policy.core.experiments import table1, TABLE1_CELLS, Table1Config
-from astop_policy.core.learners import train, TrainConfig
+from astop_policy.core.learners import ALGORITHMS, train, TrainConfig
+from astop_policy.core.objectives import crossover_values, label_free_optimum, objective
 from astop_policy.core.randgraph import graph_rng, random_game
+from astop_policy.core.symmetries import SymmetrySet
+from astop_policy.core.ties import tie_stats
 import numpy as np
 
 
@@ -36,36 +43,67 @@ def machine() -> str:
     return f'{model}, {os.cpu_count()} logical cores, Python {platform.python_version()}'
 
 
-def _time_train(game, config: TrainConfig, repeats: int) -> list[float]:  # noqa: ANN001
-    times = []
+def _time_train(game, config: TrainConfig,  # noqa: ANN001
+                repeats: int) -> tuple[list[float], list[int]]:
+    times, iterations = [], []
     for r in range(repeats):
         cfg = dataclasses.replace(config, seed=r)
         start = time.perf_counter()
-        train(game, cfg, np.random.default_rng(r))
+        result = train(game, cfg, np.random.default_rng(r))
         times.append(time.perf_counter() - start)
-    return times
+        iterations.append(result.iterations)
+    return times, iterations
+
+
+def _timed(call) -> float:  # noqa: ANN001
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
+
+
+def load() -> str:
+    """Return the 1, 5 and 15 minute load averages as text."""
+    try:
+        return 'load average ' + ' / '.join(f'{v:.2f}' for v in os.getloadavg())
+    except OSError:
+        return 'load average unknown'
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark and print its figures."""
-    print(f'machine: {machine()}')
+    print(f'machine: {machine()}; {load()}')
     game = random_game(5, 11, graph_rng(0, 5, 11, 0))
-    iterations, batch = TrainConfig().budget(game)
-    print(f'\nLearners on one (5,11) random graph: {game.size} joint actions, default budget '
-          f'{iterations} iterations in batches of {batch}; median of 5 runs, 1 core')
-    print(f'  {"learner":<7} {"samples/s":>12} {"s per policy":>13}')
-    for algorithm in ('SP', 'OP', 'ASTOP', 'RANDOM'):
-        times = _time_train(game, TrainConfig(algorithm=algorithm), 5)
+    budget = TrainConfig().budget(game)
+    print(f'\nLearners on one (5,11) random graph: {game.size} joint actions, budget at most '
+          f'{budget} iterations; median of 5 runs (seeds 0..4), 1 core')
+    print(f'  {"learner":<7} {"iterations/s":>13} {"iterations per action":>22} '
+          f'{"s per policy":>13}')
+    for algorithm in ALGORITHMS:
+        times, used = _time_train(game, TrainConfig(algorithm=algorithm), 5)
         median = statistics.median(times)
-        rate = iterations / median if algorithm != 'RANDOM' else float('nan')
-        print(f'  {algorithm:<7} {rate:>12,.0f} {median:>13.3f}')
+        if algorithm == 'RANDOM':
+            print(f'  {algorithm:<7} {"-":>13} {"-":>22} {median:>13.4f}')
+            continue
+        rate = statistics.median(u / t for u, t in zip(used, times))
+        print(f'  {algorithm:<7} {rate:>13,.0f} {statistics.median(used) / game.size:>22.2f} '
+              f'{median:>13.3f}')
+    print('\nExact objectives on the same graph (1 core):')
+    for label, call in (('ASTOP crossover values (argmax, pruned)',
+                         lambda: crossover_values(game)),
+                        ('OP objective (location rule)', lambda: objective(game, 'OP')),
+                        ('payoff symmetry search', lambda: SymmetrySet.searched(game)),
+                        ('VSOP objective', lambda: objective(game, 'VSOP')),
+                        ('label-free optimum', lambda: label_free_optimum(game)),
+                        ('tie statistics', lambda: tie_stats(game))):
+        print(f'  {label:<42} {_timed(call):8.3f} s')
 
     graphs = 1200 if args.full else args.sample_graphs
     config = Table1Config(graphs=graphs, workers=args.workers)
-    print(f'\nTable 1 protocol: {len(TABLE1_CELLS)} cells, SP/OP/ASTOP/RANDOM, max(4, robots) '
-          f'seeds per learner per graph, {args.workers} worker process(es); '
-          + ('full run, 1200 graphs per cell' if args.full else
-             f'{graphs} graphs per cell timed, scaled to 1200'))
+    scope = ('full run, 1200 graphs per cell' if args.full else
+             f'{graphs} graphs per cell timed, scaled to 1200')
+    print(f'\nTable 1 protocol: {len(TABLE1_CELLS)} cells, {"/".join(ALGORITHMS)}, max(4, '
+          f'robots) seeds per learner per graph, exact objectives checked, {args.workers} '
+          f'worker process(es); {scope}')
     result = table1(config)
     total = 0.0
     print(f'  {"cell":<8} {"measured s":>11} {"for 1200 graphs s":>18}')
@@ -76,5 +114,10 @@ def run(args: argparse.Namespace) -> int:
         print(f'  {str(cell):<8} {seconds:>11.1f} {scaled:>18.1f}')
     kind = 'measured' if args.full else 'estimated'
     print(f'  full Table 1 wall time ({kind}): {total:.0f} s = {total / 60:.1f} min '
-          f'(target: at most 60 min on 2 cores)')
+          f'(target: at most 60 min on 2 cores); {load()}')
+    if args.full:
+        from astop_policy.cli import _write_table1
+
+        files = _write_table1(pathlib.Path(args.out), result)
+        print(f'  the full run\'s Table 1: {", ".join(map(str, files))}')
     return 0

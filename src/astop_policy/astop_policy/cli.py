@@ -21,6 +21,8 @@ from astop_policy.core.errors import AstopError, ConfigError, run_command
 import numpy as np
 
 DEFAULT_OUT = 'out'
+#: The learners whose policies ship in policies/ for the drones.
+SHIPPED = ('SP', 'ASTOP', 'VSOP')
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -70,7 +72,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from astop_policy.core.learners import TrainConfig, train
     from astop_policy.core.policy import save_policy
 
-    game = load_game(args.graph)
+    game = load_game(args.graph, args.scoring)
     config = dataclass_from_args(TrainConfig, args).validate()
     start = time.perf_counter()
     result = train(game, config, np.random.default_rng(config.seed))
@@ -80,11 +82,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     policy = save_policy(out, result, policy_id)
     trained = float(game.normalised(result.training_reward()))
     print(f'{out}: {config.algorithm} policy {policy_id} on {game.name}, seed {config.seed}, '
-          f'{result.iterations} iterations in {seconds:.2f} s; commits to '
-          f'{game.label_joint(result.joint)}, training reward {trained:.3f} (normalised, '
+          f'{result.iterations} iterations in {seconds:.2f} s '
+          f'({"decided" if result.decided else "budget spent before the decision"}); commits '
+          f'to {game.label_joint(result.joint)}, training reward {trained:.3f} (normalised, '
           'under its own training rule)')
     if result.symmetry is not None:
-        print(f'  OP symmetries: {result.symmetry.describe()}')
+        print(f'  {config.algorithm} symmetries: {result.symmetry.describe()}')
     del policy
     return 0
 
@@ -93,6 +96,7 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
     """Run ``astop crossplay``: cross-play and self-play of policy files."""
     from astop_policy.core.crossplay import cross_play, self_play
     from astop_policy.core.game import load_game
+    from astop_policy.core.objectives import label_free_optimum
     from astop_policy.core.policy import load_policy
 
     files = [pathlib.Path(p) for p in args.policies]
@@ -102,7 +106,7 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
     if not expanded:
         raise ConfigError('no policy files given')
     first = load_policy(expanded[0])
-    game = load_game(args.graph or first.game_name)
+    game = load_game(args.graph or first.game_name, first.scoring)
     policies = [load_policy(p, game) for p in expanded]
     joints = np.array([p.joint_action for p in policies])
     groups: dict[str, list[int]] = {}
@@ -118,6 +122,9 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
         xp = (cross_play(game, [members] * n, joints) if len(members) >= n else None)
         print(f'{algorithm:<8} {len(members):>8}  {str(sp):>15}  '
               f'{str(xp) if xp else "needs " + str(n) + " policies":>15}')
+    ceiling = label_free_optimum(game)
+    print(f'{"label-free optimum":<18} {ceiling.normalised:.3f} (exact: the best cross-play any '
+          f'policy can reach without relying on labels; group {ceiling.group.describe()})')
     if len(groups) > 1:
         import itertools
 
@@ -137,15 +144,20 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
 def _print_final(name: str, curves: Any, game: Any, seeds: int) -> list[str]:
     lines = [f'{name} ({game.n_players} robots, {game.n_actions[0]} locations), {seeds} '
              'seeds per learner; rewards normalised (1.0 = best joint action), '
-             'mean +- standard error',
-             f'  {"learner":<7} {"training":>15} {"self-play":>15} {"cross-play":>15}']
+             'mean +- standard error; converged: policies in their own exact argmax set',
+             f'  {"learner":<7} {"training":>15} {"self-play":>15} {"cross-play":>15} '
+             f'{"converged":>10}']
     for algorithm, (tr, sp, xp) in curves.final.items():
-        lines.append(f'  {algorithm:<7} {str(tr):>15} {str(sp):>15} {str(xp):>15}')
+        agreed = curves.agreement.get(algorithm)
+        share = f'{agreed.agreed}/{agreed.policies}' if agreed else '-'
+        lines.append(f'  {algorithm:<7} {str(tr):>15} {str(sp):>15} {str(xp):>15} '
+                     f'{share:>10}')
+    lines.append(f'  label-free optimum {curves.ceiling.normalised:.3f} (exact)')
     return lines
 
 
 def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None = None,
-              with_table1: bool = True) -> str:
+              with_table1: bool = True, scoring: str = 'stated') -> str:
     """Figures 4, 6, 7 and Table 1 into ``out``; returns the printed summary."""
     from astop_policy.core.crossplay import matrix
     from astop_policy.core.experiments import CurveConfig, Table1Config, learning_curves, table1
@@ -154,8 +166,8 @@ def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None =
 
     out.mkdir(parents=True, exist_ok=True)
     lines = []
-    for name, figure, algorithms in (('fig3', 4, ('SP', 'OP', 'ASTOP')),
-                                     ('fig5', 6, ('SP', 'OP', 'ASTOP'))):
+    for name, figure, algorithms in (('fig3', 4, ('SP', 'OP', 'ASTOP', 'VSOP')),
+                                     ('fig5', 6, ('SP', 'OP', 'ASTOP', 'VSOP'))):
         game = load_game(name)
         config = CurveConfig(graph=name, algorithms=algorithms, seeds=30)
         bar = _progress(len(algorithms) * config.seeds, f'{name} curves')
@@ -174,54 +186,110 @@ def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None =
     if not with_table1:
         return '\n'.join(lines)
     n_graphs = graphs or (20 if quick else 1200)
-    t1 = Table1Config(graphs=n_graphs, workers=workers)
+    t1 = Table1Config(graphs=n_graphs, workers=workers, scoring=scoring)
     bar = _progress(n_graphs * len(t1.cells), 'Table 1 graphs')
     result = table1(t1, lambda cell, done: bar.update(1))
     bar.close()
-    (out / 'table1.md').write_text(result.markdown())
-    (out / 'table1.csv').write_text(result.csv())
+    files = _write_table1(out, result)
     lines += ['', f'Table 1 ({"quick: " if n_graphs < 1200 else ""}{n_graphs} graphs per cell, '
                   f'{sum(result.seconds.values()):.0f} s on {workers} worker(s)):',
-              result.markdown().rstrip(), f'  files: {out / "table1.md"}, {out / "table1.csv"}']
+              result.markdown().rstrip(), f'  files: {", ".join(map(str, files))}']
     return '\n'.join(lines)
+
+
+def _write_table1(out: pathlib.Path, result: Any) -> list[pathlib.Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / 'table1.md', out / 'table1.csv', out / 'table1_ties.csv']
+    for path, text in zip(files, (result.markdown(), result.csv(), result.ties_csv())):
+        path.write_text(text)
+    return files
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run ``astop reproduce``: the paper's game experiments."""
     summary = reproduce(pathlib.Path(args.out), args.quick, args.workers, args.graphs,
-                        not getattr(args, 'no_table1', False))
+                        not getattr(args, 'no_table1', False), getattr(args, 'scoring',
+                                                                       'stated'))
     print(summary)
     (pathlib.Path(args.out) / 'summary.txt').write_text(summary + '\n')
     return 0
+
+
+def _cells(text: str | None) -> tuple[tuple[int, int], ...]:
+    from astop_policy.core.experiments import TABLE1_CELLS
+
+    if not text:
+        return TABLE1_CELLS
+    try:
+        return tuple(tuple(int(v) for v in c.split('x')) for c in text.split(','))
+    except ValueError:
+        raise ConfigError(f"--cells must look like '2x5,3x7', got {text[:60]!r}") from None
 
 
 def cmd_table1(args: argparse.Namespace) -> int:
     """Run ``astop table1``: only the random-graph protocol."""
     from astop_policy.core.experiments import Table1Config, table1
 
-    cells = Table1Config.cells
-    if args.cells:
-        try:
-            cells = tuple(tuple(int(v) for v in c.split('x')) for c in args.cells.split(','))
-        except ValueError:
-            raise ConfigError(f"--cells must look like '2x5,3x7', got {args.cells!r}") from None
-    config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=cells,
-                          workers=args.workers, seed=args.seed).validate()
+    config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=_cells(args.cells),
+                          workers=args.workers, seed=args.seed,
+                          scoring=args.scoring).validate()
     bar = _progress(config.graphs * len(config.cells), 'Table 1 graphs')
     result = table1(config, lambda cell, done: bar.update(1))
     bar.close()
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'table1.md').write_text(result.markdown())
-    (out / 'table1.csv').write_text(result.csv())
+    files = _write_table1(pathlib.Path(args.out), result)
     print(result.markdown())
     print(f'wall time {sum(result.seconds.values()):.1f} s on {config.workers} worker(s); '
-          f'files {out / "table1.md"}, {out / "table1.csv"}')
+          f'files {", ".join(map(str, files))}')
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    """Run ``astop verify``: policies against their learners' exact objectives."""
+    from astop_policy.core.experiments import evaluate_game, Table1Config, table1
+    from astop_policy.core.game import load_game
+    from astop_policy.core.learners import ALGORITHMS, TrainConfig
+
+    algorithms = tuple(a for a in ALGORITHMS if a != 'RANDOM')
+    if args.games:
+        print(f'{args.seeds} policies per learner (seeds 0..{args.seeds - 1}); converged: '
+              "policies whose joint action is in the argmax set of their learner's exact "
+              'objective; rewards normalised (1.0 = best joint action)')
+        for name in args.games:
+            game = load_game(name, args.scoring)
+            if args.seeds < game.n_players:
+                raise ConfigError(f'--seeds must be at least the {game.n_players} seats of '
+                                  f'{game.name} for cross-play, got {args.seeds}')
+            outcome = evaluate_game(game, algorithms, range(args.seeds), TrainConfig())
+            apart = 'told apart' if outcome.ceiling.told_apart else 'NOT told apart'
+            print(f'{game.name}: label-free optimum {outcome.ceiling.normalised:.3f}; '
+                  f'OP-optimal orbit tuples: {outcome.ceiling.optima} ({apart} by label-free '
+                  'descriptions)')
+            for a, r in outcome.learners.items():
+                ag = r.agreement
+                print(f'  {a:<6} converged {ag.agreed}/{ag.policies} (argmax set of '
+                      f'{ag.argmax_size}, {ag.undecided} undecided), cross-play '
+                      f'{r.cross:.3f}, {r.iterations:.1f} iterations per joint action'
+                      + (f'; group {r.group}' if r.group else ''))
+        return 0
+    config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=_cells(args.cells),
+                          workers=args.workers, seed=args.seed, scoring=args.scoring,
+                          algorithms=algorithms).validate()
+    bar = _progress(config.graphs * len(config.cells), 'verify graphs')
+    result = table1(config, lambda cell, done: bar.update(1))
+    bar.close()
+    text = result.markdown()
+    start = text.index('Convergence:')
+    print(text[start:text.index('Ties:')].rstrip())
+    worst = min((result.agreement[c][a][0] / result.agreement[c][a][1], c, a)
+                for c in config.cells for a in algorithms)
+    print(f'\nlowest agreement {100 * worst[0]:.2f}% ({worst[2]} in cell {worst[1]}); '
+          f'{config.graphs} random graphs per cell, seed {config.seed}, '
+          f'{sum(result.seconds.values()):.0f} s on {config.workers} worker(s)')
     return 0
 
 
 def write_policies(out: pathlib.Path, seeds: int = 30) -> list[pathlib.Path]:
-    """Write the shipped policies: SP and ASTOP for fig3 and fig5, seeds 0..seeds-1."""
+    """Write the shipped policies: SP, ASTOP and VSOP for fig3 and fig5, seeds 0..seeds-1."""
     from astop_policy.core.experiments import train_pool
     from astop_policy.core.game import load_game
     from astop_policy.core.learners import TrainConfig
@@ -230,7 +298,7 @@ def write_policies(out: pathlib.Path, seeds: int = 30) -> list[pathlib.Path]:
     written = []
     for name in ('fig3', 'fig5'):
         game = load_game(name)
-        for algorithm in ('SP', 'ASTOP'):
+        for algorithm in SHIPPED:
             for result in train_pool(game, algorithm, range(seeds), TrainConfig()):
                 policy_id = f'{name}-{algorithm.lower()}-s{result.config.seed:02d}'
                 path = out / name / f'{policy_id}.json'
@@ -243,8 +311,8 @@ def cmd_policies(args: argparse.Namespace) -> int:
     """Run ``astop policies``: regenerate policies/."""
     out = pathlib.Path(args.out)
     written = write_policies(out, args.seeds)
-    print(f'wrote {len(written)} policy files under {out}/ (fig3 and fig5; SP and ASTOP; '
-          f'seeds 0..{args.seeds - 1})')
+    print(f'wrote {len(written)} policy files under {out}/ (fig3 and fig5; '
+          f'{", ".join(SHIPPED)}; seeds 0..{args.seeds - 1})')
     return 0
 
 
@@ -261,6 +329,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return cmd_reproduce(args)
 
 
+def _scoring_option(parser: argparse.ArgumentParser, what: str = 'the game') -> None:
+    parser.add_argument('--scoring', default='stated',
+                        help=f"collision rule of {what}: 'stated' (the paper's: two robots on "
+                        "one location score 0) or 'colliders' (only those robots score 0); "
+                        'default: stated')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``astop``."""
     from astop_policy.core.learners import TrainConfig
@@ -272,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('graph', help='graph file, normal-form game file, or shipped graph name')
     p.add_argument('-o', '--output', help='policy file to write (default: <policy-id>.json)')
     p.add_argument('--policy-id', help='policy id (default: <graph>-<algorithm>-s<seed>)')
+    _scoring_option(p)
     add_dataclass_options(p, TrainConfig)
     p.set_defaults(func=cmd_train)
 
@@ -291,6 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
                            help='Table 1 with 20 graphs per cell instead of 1200')
             p.add_argument('--graphs', type=int, help='Table 1 graphs per cell (overrides)')
             p.add_argument('--no-table1', action='store_true', help='only Figures 4, 6 and 7')
+            _scoring_option(p, 'Table 1')
         p.set_defaults(func=func)
 
     p = sub.add_parser('table1', help='the random-graph protocol of Table 1')
@@ -301,7 +378,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
     p.add_argument('--seed', type=int, default=0, help='base seed of the graphs (default: 0)')
     p.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: out)')
+    _scoring_option(p)
     p.set_defaults(func=cmd_table1)
+
+    p = sub.add_parser('verify', help="policies against their learners' exact objectives")
+    p.add_argument('games', nargs='*', help='graph or game files, or shipped graph names '
+                   '(default: random graphs of the Table 1 cells)')
+    p.add_argument('--cells', help="random-graph cells as '2x5,3x7' (default: the paper's ten)")
+    p.add_argument('--graphs', type=int, default=50, help='random graphs per cell (default: 50)')
+    p.add_argument('--seeds', type=int, default=4,
+                   help='policies per learner (per graph: at least the robots; default: 4)')
+    p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
+    p.add_argument('--seed', type=int, default=0, help='base seed of the graphs (default: 0)')
+    _scoring_option(p)
+    p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser('policies', help='regenerate the shipped policy files')
     p.add_argument('--out', default='policies', help='directory (default: policies)')
@@ -314,6 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--sample-graphs', type=int, default=12,
                    help='graphs per cell timed for the estimate (default: 12)')
     p.add_argument('--workers', type=int, default=2, help='worker processes (default: 2)')
+    p.add_argument('--out', default=DEFAULT_OUT,
+                   help="with --full, where to write the run's Table 1 (default: out)")
     p.set_defaults(func=cmd_bench)
     return parser
 

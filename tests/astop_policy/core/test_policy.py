@@ -48,6 +48,31 @@ def test_same_training_same_bytes(fig3, astop_fig3):
     assert dumps(policy_document(astop_fig3, 'x')) == dumps(policy_document(again, 'x'))
 
 
+def test_vsop_policy_records_its_verified_group(tmp_path, fig5):
+    result = train(fig5, TrainConfig(algorithm='VSOP', seed=2), np.random.default_rng(2))
+    policy = save_policy(tmp_path / 'v.json', result, 'fig5-vsop-s02')
+    assert policy.algorithm == 'VSOP' and policy.scoring == 'stated'
+    assert policy.document['symmetries'].startswith('verified (payoff search, complete')
+    assert policy.document['decided'] is True
+    assert load_policy(tmp_path / 'v.json', fig5).joint_action == result.joint
+
+
+def test_colliders_rule_is_another_game(tmp_path, fig3):
+    game = LocationGame(fig3.graph, scoring='colliders')
+    result = train(game, TrainConfig(algorithm='SP', seed=0), np.random.default_rng(0))
+    path = tmp_path / 'c.json'
+    save_policy(path, result, 'c')
+    assert load_policy(path, game).scoring == 'colliders'
+    with pytest.raises(PolicyFileError, match='was trained on .*fingerprint'):
+        load_policy(path, fig3)
+
+
+def test_unknown_scoring_field(policy_file):
+    _rewrite(policy_file, lambda d: d['game'].update(scoring='soft'))
+    with pytest.raises(PolicyFileError, match="field 'game.scoring' is 'soft'"):
+        load_policy(policy_file)
+
+
 def test_values_explain_the_choice(policy_file, fig3):
     values = load_policy(policy_file, fig3).document['values']
     qs = [v['q'] for v in values]

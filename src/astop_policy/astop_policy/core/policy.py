@@ -6,22 +6,23 @@ Schema ``astop-policy`` version 1 (see docs/policy-format.md)::
     {
       "schema": "astop-policy", "schema_version": 1,
       "policy_id": "fig3-astop-s07", "algorithm": "ASTOP", "seed": 7,
-      "hyperparameters": {...}, "iterations": 10000, "batch_size": 39,
+      "hyperparameters": {...}, "iterations": 116, "decided": true,
       "game": {"kind": "location-graph", "name": "fig3", "fingerprint": "<sha256>",
-               "n_actions": [4, 4]},
+               "n_actions": [4, 4], "scoring": "stated"},
       "joint_action": [0, 1],
       "seats": [{"seat": 0, "start": 0, "location": 2, "path": [0, 2]}, ...],
       "training_reward": {"raw": 0.8, "normalised": 0.8},
       "symmetries": null,
-      "values": [{"joint_action": [0, 1], "locations": [2, 3], "q": 0.8, "count": 812,
-                  "reward_normalised": 0.8, "class_size": 2}, ...]
+      "values": [{"joint_action": [0, 1], "locations": [2, 3], "q": 0.8, "count": 0,
+                  "exact": true, "reward_normalised": 0.8, "class_size": 2}, ...]
     }
 
 ``joint_action`` holds per-seat action indices; for location graphs ``seats`` spells them out
 as location ids with the flight path of each seat. ``values`` lists the committed joint action
 first, then the other joint actions with the highest learned values Q (raw reward units, the
-learner's estimate of the reward its learning step sees): the committed choice is their
-argmax, ties broken by the run's seeded priority.
+learner's estimate of the reward its learning step sees; ``exact`` when every draw of that
+step was evaluated): the committed choice is their argmax, ties broken by the run's seeded
+priority.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import pathlib
 from typing import Any
 
 from astop_policy.core.errors import PolicyFileError
-from astop_policy.core.game import Game, LocationGame
+from astop_policy.core.game import Game, LocationGame, SCORING_RULES
 from astop_policy.core.graph import Graph
 from astop_policy.core.learners import ALGORITHMS, TrainResult
 import numpy as np
@@ -46,9 +47,16 @@ TOP_VALUES = 8
 
 
 def game_fingerprint(game: Game) -> str:
-    """Return the graph's fingerprint for location games; sha256 of the payoff table otherwise."""
+    """
+    Return the graph's fingerprint for location games; sha256 of the payoff table otherwise.
+
+    A location game under the 'colliders' rule is another game: its fingerprint is the sha256
+    of the graph's fingerprint and the rule's name.
+    """
     if isinstance(game, LocationGame):
-        return game.graph.fingerprint
+        if game.scoring == 'stated':
+            return game.graph.fingerprint
+        return hashlib.sha256(f'{game.graph.fingerprint}:{game.scoring}'.encode()).hexdigest()
     digest = hashlib.sha256(repr(game.n_actions).encode())
     digest.update(np.ascontiguousarray(game.payoff, dtype='<f8').tobytes())
     return digest.hexdigest()
@@ -75,7 +83,7 @@ class Policy:
     policy_id: str
     """Identifier, unique among the files of a study (e.g. 'fig3-astop-s07')."""
     algorithm: str
-    """'SP', 'OP', 'ASTOP' or 'RANDOM'."""
+    """'SP', 'OP', 'ASTOP', 'VSOP' or 'RANDOM'."""
     seed: int
     """Seed of the training run."""
     game_kind: str
@@ -90,6 +98,8 @@ class Policy:
     """The committed joint action, per-seat action indices."""
     seats: tuple[SeatChoice, ...]
     """Per seat location and path (location graphs only; empty otherwise)."""
+    scoring: str
+    """Collision rule of the location game trained on ('stated' when the file has none)."""
     document: dict[str, Any]
     """The whole JSON document as loaded."""
 
@@ -136,7 +146,7 @@ def policy_document(result: TrainResult, policy_id: str) -> dict[str, Any]:
             path = graph.paths[k][a]
             seats.append({'seat': k, 'start': graph.agents[k], 'location': graph.locations[a],
                           'path': list(path.nodes)})
-    visited = np.flatnonzero(result.counts > 0)
+    visited = np.flatnonzero(np.isfinite(result.q))
     q = result.q[visited]
     ranked = [int(i) for i in visited[np.lexsort((visited, -q))] if i != result.action]
     values = []
@@ -146,6 +156,7 @@ def policy_document(result: TrainResult, policy_id: str) -> dict[str, Any]:
             entry['locations'] = [graph.locations[int(a)] for a in game.digits[idx]]
         entry['q'] = float(result.q[idx])
         entry['count'] = int(result.counts[idx])
+        entry['exact'] = bool(result.exact[idx])
         entry['reward_normalised'] = float(game.normalised(game.flat[idx]))
         if result.astop is not None:
             entry['class_size'] = int(result.astop.class_of(int(idx)).size)
@@ -159,10 +170,11 @@ def policy_document(result: TrainResult, policy_id: str) -> dict[str, Any]:
         'seed': cfg.seed,
         'hyperparameters': cfg.hyperparameters(),
         'iterations': result.iterations,
-        'batch_size': result.batch_size,
+        'decided': result.decided,
         'game': {'kind': 'location-graph' if graph is not None else 'normal-form',
                  'name': game.name, 'fingerprint': game_fingerprint(game),
-                 'n_actions': list(game.n_actions)},
+                 'n_actions': list(game.n_actions),
+                 **({'scoring': game.scoring} if graph is not None else {})},
         'joint_action': joint,
         'seats': seats,
         'training_reward': {'raw': raw, 'normalised': float(game.normalised(raw))},
@@ -233,8 +245,8 @@ def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
         raise PolicyFileError(f"{source}: field 'policy_id' is empty")
     algorithm = _get(doc, 'algorithm', str, source)
     if algorithm not in ALGORITHMS:
-        raise PolicyFileError(f"{source}: field 'algorithm' is {algorithm!r}, expected one of "
-                              f'{ALGORITHMS}')
+        raise PolicyFileError(f"{source}: field 'algorithm' is {algorithm[:40]!r}, expected "
+                              f'one of {ALGORITHMS}')
     seed = _get(doc, 'seed', int, source)
     _get(doc, 'hyperparameters', dict, source)
     game = _get(doc, 'game', dict, source)
@@ -242,6 +254,10 @@ def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
     if kind not in ('location-graph', 'normal-form'):
         raise PolicyFileError(f"{source}: field 'game.kind' is {kind!r}")
     name = _get(game, 'name', str, source, 'game.')
+    scoring = game.get('scoring', 'stated')
+    if scoring not in SCORING_RULES or kind != 'location-graph' and 'scoring' in game:
+        raise PolicyFileError(f"{source}: field 'game.scoring' is {str(scoring)[:40]!r}; "
+                              f'expected one of {SCORING_RULES} (location graphs only)')
     fingerprint = _get(game, 'fingerprint', str, source, 'game.')
     if len(fingerprint) != 64 or any(c not in '0123456789abcdef' for c in fingerprint):
         raise PolicyFileError(f"{source}: field 'game.fingerprint' is not a sha256 hex digest")
@@ -282,7 +298,7 @@ def policy_from_document(doc: Any, source: str = '<policy>') -> Policy:
             raise PolicyFileError(f"{source}: field 'training_reward.{key}' must be finite")
     _get(doc, 'values', list, source)
     return Policy(policy_id, algorithm, seed, kind, name, fingerprint, n_actions, joint,
-                  tuple(seats), doc)
+                  tuple(seats), scoring, doc)
 
 
 def load_policy(path: str | os.PathLike[str], game: Game | None = None) -> Policy:
