@@ -64,8 +64,11 @@ import numpy as np
 
 ALGORITHMS = ('SP', 'OP', 'ASTOP', 'VSOP', 'RANDOM')
 
-#: Weight, in samples, of the all-pools estimate in each pool's standard deviation.
+#: Weight, in samples, of the all-pools estimate in each pool's standard deviation; a pool
+#: with fewer degrees of freedom takes at least the :data:`SMALL_POOL_QUANTILE` quantile of
+#: the variances of the pools with more.
 POOL_MIN = 32
+SMALL_POOL_QUANTILE = 0.9
 
 
 @dataclasses.dataclass
@@ -149,7 +152,7 @@ class _SelfPlay:
         return np.ones(self.game.size, dtype=np.int64)
 
     def pools(self) -> np.ndarray:
-        """Per joint action, the pool its standard deviation is estimated over."""
+        """Per joint action, the pool (0..k-1) its standard deviation is estimated over."""
         return np.zeros(self.game.size, dtype=np.int64)
 
     def exact_outcomes(self, actions: np.ndarray) -> np.ndarray:
@@ -254,6 +257,7 @@ class _Astop(_SelfPlay):
         self.offset = offsets[:-1]
         self.count = np.zeros(len(self.offset), dtype=np.int64)
         self.members = np.full(game.size, -1, dtype=np.int64)
+        self.position = np.full(game.size, -1, dtype=np.int64)
         self.seen = np.zeros(game.size, dtype=bool)
         self._digits = game.digits.astype(np.int64)
         self._parts = (self._digits * game.strides).astype(np.int32 if game.size < 2 ** 31
@@ -275,6 +279,7 @@ class _Astop(_SelfPlay):
         sizes = np.diff(np.r_[first, keys.size])
         rank = np.arange(keys.size) - np.repeat(first, sizes)
         self.members[self.offset[keys] + self.count[keys] + rank] = fresh
+        self.position[fresh] = self.count[keys] + rank
         self.count[keys[first]] += sizes
 
     def outcomes(self) -> np.ndarray:
@@ -329,9 +334,42 @@ class _Astop(_SelfPlay):
         return child
 
     def rewards(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Algorithm 1's learning step for a batch: sample equivalents, cross over."""
-        partners = self.sample_equivalent(actions, rng)
-        return self.game.flat[self.crossover(actions, partners, rng)]
+        """
+        Algorithm 1's learning step for a batch, with the draws of known reward taken exactly.
+
+        Of the equally likely (partner, crossover) draws of action a with reward r in a class
+        of c, the partner is a itself with chance 1/c (the child is a), and for a partner b
+        that differs from a in the seats D, 2 of the 2^|D| distinct children are a parent (all
+        differing seats from a, or all from b), with reward r. Those rewards were tracked, so
+        the draw samples only the rest: b uniform among the other members, a child that takes a
+        uniform nonempty proper subset of D from b, and returns the unbiased value
+        r/c + (1 - 1/c) (2 r + (2^|D| - 2) R(child)) / 2^|D| (r when |D| = 1). Its mean is the
+        crossover value, its spread smaller than that of raw child rewards.
+        """
+        game = self.game
+        n = game.n_players
+        keys = self.key[actions]
+        c = self.count[keys]
+        r = game.flat[actions]
+        other = np.minimum((rng.random(actions.size) * (c - 1)).astype(np.int64),
+                           np.maximum(c - 2, 0))
+        other += other >= self.position[actions]
+        b = self.members[self.offset[keys] + np.minimum(other, c - 1)]
+        differ = np.zeros(actions.size, dtype=np.int64)
+        for k in range(n):
+            differ |= (self._digits[actions, k] != self._digits[b, k]).astype(np.int64) << k
+        size = np.left_shift(1, np.bitwise_count(differ.astype(np.uint64)).astype(np.int64))
+        pick = 1 + (rng.random(actions.size) * np.maximum(size - 2, 1)).astype(np.int64)
+        child = np.zeros(actions.size, dtype=np.int64)
+        seen = np.zeros(actions.size, dtype=np.int64)
+        from_a, from_b = self._parts[actions], self._parts[b]
+        for k in range(n):
+            inside = (differ >> k) & 1
+            take_b = inside & (pick >> seen) & 1
+            child += np.where(take_b == 1, from_b[:, k], from_a[:, k])
+            seen += inside
+        mixed = np.where(size > 2, (2 * r + (size - 2) * game.flat[child]) / size, r)
+        return np.where(c > 1, r / c + (1 - 1 / np.maximum(c, 1)) * mixed, r)
 
     def exhaust(self, actions: np.ndarray, chunk: int = 1 << 16) -> tuple[np.ndarray, int]:
         """
@@ -524,7 +562,7 @@ class _Elimination:
         self.n = np.zeros(game.size, dtype=np.int64)
         self.sums = np.zeros(game.size)
         self.squares = np.zeros(game.size)
-        _, self.pool = np.unique(learner.pools(), return_inverse=True)
+        self.pool = learner.pools()  # dense ids 0..k-1
         pools = int(self.pool.max()) + 1
         self.within = np.zeros(pools)
         self.dof = np.zeros(pools)
@@ -573,6 +611,12 @@ class _Elimination:
             prior = max(squares - total * total / max(count, 1), 0.0) / max(count - 1, 1)
         pool = self.pool[actions]
         var = (self.within[pool] + POOL_MIN * prior) / (self.dof[pool] + POOL_MIN)
+        # A pool with few samples may hide a wide deviation: no less than most pools that
+        # have enough samples to say.
+        reliable = self.dof >= POOL_MIN
+        if reliable.any():
+            high = np.quantile(self.within[reliable] / self.dof[reliable], SMALL_POOL_QUANTILE)
+            var = np.where(self.dof[pool] < POOL_MIN, np.maximum(var, high), var)
         return np.maximum(np.sqrt(var), self.floor)
 
     def prune(self) -> tuple[np.ndarray, np.ndarray, float]:
@@ -672,8 +716,6 @@ def train(game: Game, config: TrainConfig, rng: np.random.Generator,
             break
         if done >= budget:
             break
-        order = np.argsort(-upper, kind='stable')
-        open_, lower = open_[order], lower[order]
         n = state.n[open_]
         q = state.q[open_]
         with np.errstate(divide='ignore', over='ignore'):
@@ -699,6 +741,13 @@ def train(game: Game, config: TrainConfig, rng: np.random.Generator,
             state.counted[open_[maybe]] = True
             full[maybe] = evaluate_all(state.outcomes[open_])[maybe]
         whole, more = open_[full], open_[~full]
+        draws = np.maximum((state.n[more] + 1) // 2, 1)
+        if state.outcomes[whole].sum() + draws.sum() > budget - done:
+            # Not all fit: the candidates with the highest upper bounds go first.
+            first = np.argsort(-upper[full], kind='stable')
+            whole = whole[first]
+            first = np.argsort(-upper[~full], kind='stable')
+            more, draws = more[first], draws[first]
         if whole.size:
             fits = np.cumsum(state.outcomes[whole]) <= budget - done
             fits[0] = True
@@ -707,7 +756,6 @@ def train(game: Game, config: TrainConfig, rng: np.random.Generator,
             state.set_exact(whole, values)
             done += cost
         if more.size and done < budget:
-            draws = np.maximum((state.n[more] + 1) // 2, 1)
             fits = np.cumsum(draws) <= budget - done
             fits[0] = True
             more, draws = more[fits], draws[fits]

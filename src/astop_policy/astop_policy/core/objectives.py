@@ -56,7 +56,7 @@ def op_values(game: Game, symmetry: SymmetrySet) -> np.ndarray:
 
 def _tracked(game: Game) -> _Astop:
     astop = _Astop(game)
-    astop.track(np.arange(game.size))
+    astop.track(np.arange(game.size), distinct=True)
     return astop
 
 
@@ -116,7 +116,7 @@ def crossover_values(game: Game, astop: _Astop | None = None) -> CrossoverValues
     values = np.full(game.size, np.nan)
     single = sizes[key] == 1
     values[single] = game.flat[single]
-    big = np.flatnonzero(sizes * sizes > game.size)
+    is_big = sizes * sizes > game.size
     bound = _upper_bounds(game) if isinstance(game, LocationGame) else None
     best = np.nanmax(values) if single.any() else -np.inf
     done_class = np.zeros(len(sizes), dtype=bool)
@@ -136,8 +136,8 @@ def crossover_values(game: Game, astop: _Astop | None = None) -> CrossoverValues
             part = part[bound[part] >= best - game.tolerance]
         pos += chunk
         part = part[np.isnan(values[part])]
-        in_big = np.isin(key[part], big)
-        for k in np.unique(key[part[in_big]]):
+        in_big = is_big[key[part]]
+        for k in np.flatnonzero(np.bincount(key[part[in_big]], minlength=sizes.size)):
             members = order[offsets[k]:offsets[k + 1]]
             values[members] = _class_tensor_values(game, members)
         small = part[~in_big]

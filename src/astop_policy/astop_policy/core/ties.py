@@ -62,7 +62,7 @@ def tie_stats(game: LocationGame) -> TieStats:
     used = np.sort(classes, axis=1) @ base
     best = game.flat[free] >= game.max_reward - game.tolerance
     top_assigned, top_used = np.unique(assigned[best]), np.unique(used[best])
-    pairs = np.unique(np.stack([key, used], axis=1), axis=0)
+    pairs = np.unique(key * int(base[-1]) * m + used)
     utilities = np.round(game.graph.utilities / game.tolerance).astype(np.int64)
     distinct_u = np.unique(utilities.T, axis=0).shape[0]
     return TieStats(
@@ -70,5 +70,5 @@ def tie_stats(game: LocationGame) -> TieStats:
         symmetric_optimum=bool(np.any(np.bincount(rep, minlength=m)[classes[best]] > 1)),
         swap_tie=top_assigned.size > top_used.size,
         accidental_optimum=top_used.size > 1,
-        accidental_tie=bool(np.unique(pairs[:, 0]).size < pairs.shape[0]),
+        accidental_tie=bool(np.unique(pairs // (int(base[-1]) * m)).size < pairs.size),
         payoff_symmetry=distinct_u < np.unique(rep).size)
