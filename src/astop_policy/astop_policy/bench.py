@@ -2,12 +2,13 @@
 ``astop bench``: speed of the learners and of the Table 1 protocol (figures, not tests).
 
 Prints, for one (5,11) random graph (161,051 joint actions), each learner's iterations per
-second, the iterations it used per joint action and the time to train one policy, and the
-time of the exact objectives; then the wall time of the full Table 1 protocol (training,
-cross-play, the exact objectives, the label-free optimum and the tie statistics of every
-graph): measured with ``--full``, otherwise estimated from a sample of graphs per cell run the
-same way (same workers) and scaled to 1200 graphs per cell. The machine's load average is
-printed before and after, since other processes share the cores.
+CPU second, the iterations it used per joint action and the wall and CPU time to train one
+policy, and the time of the exact objectives; then the wall time of the full Table 1 protocol
+(training, cross-play, the exact objectives, the label-free optimum and the tie statistics of
+every graph): measured with ``--full``, otherwise estimated from a sample of graphs per cell
+run the same way (same workers) and scaled to 1200 graphs per cell, with the CPU seconds per
+graph of each part. The machine's load average is printed before and after, since other
+processes share the cores.
 """
 
 from __future__ import annotations
@@ -44,21 +45,22 @@ def machine() -> str:
 
 
 def _time_train(game, config: TrainConfig,  # noqa: ANN001
-                repeats: int) -> tuple[list[float], list[int]]:
-    times, iterations = [], []
+                repeats: int) -> tuple[list[float], list[float], list[int]]:
+    wall, cpu, iterations = [], [], []
     for r in range(repeats):
         cfg = dataclasses.replace(config, seed=r)
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = train(game, cfg, np.random.default_rng(r))
-        times.append(time.perf_counter() - start)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
         iterations.append(result.iterations)
-    return times, iterations
+    return wall, cpu, iterations
 
 
-def _timed(call) -> float:  # noqa: ANN001
-    start = time.perf_counter()
+def _timed(call) -> tuple[float, float]:  # noqa: ANN001
+    start, start_cpu = time.perf_counter(), time.process_time()
     call()
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - start_cpu
 
 
 def load() -> str:
@@ -77,17 +79,17 @@ def run(args: argparse.Namespace) -> int:
     print(f'\nLearners on one (5,11) random graph: {game.size} joint actions, budget at most '
           f'{budget} iterations; median of 5 runs (seeds 0..4), 1 core')
     print(f'  {"learner":<7} {"iterations/s":>13} {"iterations per action":>22} '
-          f'{"s per policy":>13}')
+          f'{"s per policy":>13} {"CPU s":>8}')
     for algorithm in ALGORITHMS:
-        times, used = _time_train(game, TrainConfig(algorithm=algorithm), 5)
-        median = statistics.median(times)
+        wall, cpu, used = _time_train(game, TrainConfig(algorithm=algorithm), 5)
+        median, median_cpu = statistics.median(wall), statistics.median(cpu)
         if algorithm == 'RANDOM':
-            print(f'  {algorithm:<7} {"-":>13} {"-":>22} {median:>13.4f}')
+            print(f'  {algorithm:<7} {"-":>13} {"-":>22} {median:>13.4f} {median_cpu:>8.4f}')
             continue
-        rate = statistics.median(u / t for u, t in zip(used, times))
+        rate = statistics.median(u / t for u, t in zip(used, cpu))
         print(f'  {algorithm:<7} {rate:>13,.0f} {statistics.median(used) / game.size:>22.2f} '
-              f'{median:>13.3f}')
-    print('\nExact objectives on the same graph (1 core):')
+              f'{median:>13.3f} {median_cpu:>8.3f}')
+    print('\nExact objectives on the same graph (1 core; wall and CPU seconds):')
     for label, call in (('ASTOP crossover values (argmax, pruned)',
                          lambda: crossover_values(game)),
                         ('OP objective (location rule)', lambda: objective(game, 'OP')),
@@ -95,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
                         ('VSOP objective', lambda: objective(game, 'VSOP')),
                         ('label-free optimum', lambda: label_free_optimum(game)),
                         ('tie statistics', lambda: tie_stats(game))):
-        print(f'  {label:<42} {_timed(call):8.3f} s')
+        wall, cpu = _timed(call)
+        print(f'  {label:<42} {wall:8.3f} s {cpu:8.3f} s')
 
     graphs = 1200 if args.full else args.sample_graphs
     config = Table1Config(graphs=graphs, workers=args.workers)
@@ -106,12 +109,14 @@ def run(args: argparse.Namespace) -> int:
           f'worker process(es); {scope}')
     result = table1(config)
     total = 0.0
-    print(f'  {"cell":<8} {"measured s":>11} {"for 1200 graphs s":>18}')
+    print(f'  {"cell":<8} {"measured s":>11} {"for 1200 graphs s":>18}   CPU s per graph: '
+          + ' '.join(f'{a}' for a in (*ALGORITHMS, 'exact')))
     for cell in config.cells:
         seconds = result.seconds[cell]
         scaled = seconds * 1200 / graphs
         total += scaled
-        print(f'  {str(cell):<8} {seconds:>11.1f} {scaled:>18.1f}')
+        cpu = ' '.join(f'{result.cpu[cell][a]:.3f}' for a in (*ALGORITHMS, 'exact'))
+        print(f'  {str(cell):<8} {seconds:>11.1f} {scaled:>18.1f}   {cpu}')
     kind = 'measured' if args.full else 'estimated'
     print(f'  full Table 1 wall time ({kind}): {total:.0f} s = {total / 60:.1f} min '
           f'(target: at most 60 min on 2 cores); {load()}')

@@ -199,7 +199,7 @@ class LearnerOutcome:
     iterations: float
     """Mean iterations per policy, divided by the number of joint actions."""
     seconds: float
-    """Training time of its policies."""
+    """CPU time of training its policies (process time, so other load does not count)."""
     group: str
     """OP and VSOP: the group used by the first policy (its description)."""
 
@@ -215,7 +215,7 @@ class GameOutcome:
     ties: TieStats | None
     """Tie statistics (location games)."""
     exact_seconds: float
-    """Time spent on the exact objectives and the optimum."""
+    """CPU time of the exact objectives, the optimum and the tie statistics."""
 
 
 def evaluate_game(game: Game, algorithms: Sequence[str], seeds: Sequence[int],
@@ -236,14 +236,14 @@ def evaluate_game(game: Game, algorithms: Sequence[str], seeds: Sequence[int],
 
     learners = {}
     for algorithm in algorithms:
-        start = time.perf_counter()
+        start = time.process_time()
         runs = [train(game, dataclasses.replace(base, algorithm=algorithm, seed=int(s)),
                       np.random.default_rng([*rng_seed, int(s)]) if rng_seed is not None
                       else policy_rng(int(s))) for s in seeds]
-        seconds = time.perf_counter() - start
+        seconds = time.process_time() - start
         joints = np.array([r.joint for r in runs])
         learners[algorithm] = [runs, joints, seconds]
-    start = time.perf_counter()
+    start = time.process_time()
     ceiling = label_free_optimum(game)
     out = {}
     for algorithm, (runs, joints, seconds) in learners.items():
@@ -256,7 +256,7 @@ def evaluate_game(game: Game, algorithms: Sequence[str], seeds: Sequence[int],
             pool_cross_play(game, joints).mean, self_play(game, joints).mean, agreed,
             float(np.mean([r.iterations for r in runs])) / game.size, seconds, group)
     ties = tie_stats(game) if isinstance(game, LocationGame) else None
-    return GameOutcome(out, ceiling, ties, time.perf_counter() - start)
+    return GameOutcome(out, ceiling, ties, time.process_time() - start)
 
 
 def _graph_task(args: tuple[Table1Config, int, int, int]) -> GameOutcome:
@@ -287,6 +287,9 @@ class Table1Result:
     """Per cell: fraction of graphs with each kind of tie (:class:`TieStats` fields)."""
     told_apart: dict[tuple[int, int], float]
     """Per cell: fraction of graphs whose OP-optimal orbits the descriptions tell apart."""
+    cpu: dict[tuple[int, int], dict[str, float]]
+    """Per cell: CPU seconds per graph of each learner's training, and of 'exact' (the
+    objectives, the optimum and the tie statistics)."""
     seconds: dict[tuple[int, int], float]
     """Wall time per cell."""
 
@@ -393,7 +396,8 @@ def table1(config: Table1Config,
            progress: Callable[[tuple[int, int], int], None] | None = None) -> Table1Result:
     """Run the Table 1 protocol, graphs spread over ``config.workers`` processes."""
     config.validate()
-    cross, selfplay, ceiling, agreed, iterations, ties, apart, seconds = ({} for _ in range(8))
+    cross, selfplay, ceiling, agreed, iterations, ties, apart, cpu, seconds = (
+        {} for _ in range(9))
     pool = _pool(config.workers)
     try:
         for n, m in config.cells:
@@ -422,9 +426,12 @@ def table1(config: Table1Config,
             ties[cell] = {f: float(np.mean([getattr(r.ties, f) for r in results]))
                           for f in TieStats.FIELDS}
             apart[cell] = float(np.mean([r.ceiling.told_apart for r in results]))
+            cpu[cell] = {a: float(np.mean([r.learners[a].seconds for r in results]))
+                         for a in config.algorithms}
+            cpu[cell]['exact'] = float(np.mean([r.exact_seconds for r in results]))
             seconds[cell] = time.perf_counter() - start
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    return Table1Result(config, cross, selfplay, ceiling, agreed, iterations, ties, apart,
+    return Table1Result(config, cross, selfplay, ceiling, agreed, iterations, ties, apart, cpu,
                         seconds)
