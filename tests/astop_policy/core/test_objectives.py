@@ -1,6 +1,6 @@
 """Exact objectives, the label-free optimum on hand-computed games, and agreement checks."""
 
-from astop_policy.core.game import Game
+from astop_policy.core.game import Game, load_game
 from astop_policy.core.learners import train, TrainConfig
 from astop_policy.core.objectives import (agreement, crossover_values, label_free_optimum,
                                           objective, op_values)
@@ -94,3 +94,12 @@ def test_agreement_counts_policies_in_the_argmax(fig3):
     assert (result.agreed, result.policies, result.argmax_size) == (5, 5, 2)
     sp = agreement(fig3, 'SP', runs)  # ASTOP's choices are not SP's optima
     assert sp.agreed == 0
+
+
+@pytest.mark.parametrize('name, value', [('levers-0.9', 0.9), ('levers-0.5', 0.5),
+                                         ('levers3-0.9', 0.9), ('levers3-0.5', 0.5),
+                                         ('cycle3', 0.8)])
+def test_documented_game_files_and_their_optimum(repo_root, name, value):
+    game = load_game(repo_root / 'docs' / 'games' / f'{name}.yaml')
+    assert game.name == name
+    assert label_free_optimum(game).normalised == pytest.approx(value)

@@ -26,7 +26,7 @@ def plot_curves(curves: Curves, path: str | os.PathLike[str], title: str) -> Non
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     x = curves.iterations
-    for ax, data, label in ((axes[0], curves.training, 'training (self-play objective)'),
+    for ax, data, label in ((axes[0], curves.training, "training (each learner's own objective)"),
                             (axes[1], curves.cross, 'zero-shot cross-play')):
         for algorithm, values in data.items():
             mean, std = values.mean(axis=0), values.std(axis=0)
@@ -41,7 +41,7 @@ def plot_curves(curves: Curves, path: str | os.PathLike[str], title: str) -> Non
         ax.grid(alpha=0.3)
     seeds = next(iter(curves.training.values())).shape[0]
     axes[0].set_ylabel('normalised reward (1.0 = best joint action)')
-    axes[1].legend(loc='lower right')
+    axes[1].legend(loc='center right', fontsize='small')
     fig.suptitle(f'{title}: mean over {seeds} seeds, band = 1 sd')
     fig.tight_layout()
     fig.savefig(path, dpi=120)
