@@ -351,6 +351,7 @@ class _Astop(_SelfPlay):
         keys = self.key[actions]
         c = self.count[keys]
         r = game.flat[actions]
+        # b uniform among the other members: skip a's own position (a class of one gives a)
         other = np.minimum((rng.random(actions.size) * (c - 1)).astype(np.int64),
                            np.maximum(c - 2, 0))
         other += other >= self.position[actions]
@@ -420,8 +421,8 @@ class _Astop(_SelfPlay):
         members = self.class_of(action)
         if members.size << self.game.n_players <= limit:
             return float(self.exhaust(np.array([action], dtype=np.int64))[0][0])
-        partners = members[rng.integers(0, members.size, size=limit)]
-        child = self.crossover(np.full(limit, action, dtype=np.int64), partners, rng)
+        parents = np.full(limit, action, dtype=np.int64)
+        child = self.crossover(parents, self.sample_equivalent(parents, rng), rng)
         return float(self.game.flat[child].mean())
 
     def classes(self) -> dict[float, np.ndarray]:
@@ -439,11 +440,9 @@ class _Vsop(_OtherPlay):
     def __init__(self, game: Game, search_budget: int) -> None:
         super().__init__(game, None)
         self.search_budget = search_budget
-        self.observed = np.full(game.size, np.nan)
 
     def finish_sweep(self, observed: np.ndarray) -> None:
         """Search the symmetries of the sampled reward table; learn OP under them."""
-        self.observed = observed
         table = observed.reshape(self.game.n_actions)
         self._use(SymmetrySet.searched(self.game, table, 'verified', self.search_budget))
 

@@ -224,8 +224,6 @@ class Ceiling:
     told_apart: bool
     """Whether the label-free descriptions tell those optima apart (a convention can pick
     one); when False the value is an upper bound no policy here is known to reach."""
-    example: tuple[int, ...]
-    """An OP-optimal joint action, per-seat action indices."""
 
 
 def label_free_optimum(game: Game) -> Ceiling:
@@ -243,7 +241,7 @@ def label_free_optimum(game: Game) -> Ceiling:
         described = {searched.describe_joint(t) for t in tuples}
     best = float(values.max())
     return Ceiling(best, float(game.normalised(best)), group, len(tuples),
-                   len(described) == len(tuples), tuple(int(d) for d in digits[0]))
+                   len(described) == len(tuples))
 
 
 @dataclasses.dataclass(frozen=True)
