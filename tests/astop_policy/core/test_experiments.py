@@ -17,9 +17,11 @@ def test_quick_table1_ranks_the_learners_and_checks_their_convergence():
     assert mean['ASTOP'] > mean['SP']
     assert all(result.cross[c]['SP'].count == 40 for c in config.cells)
     for c in config.cells:
-        for a in ('SP', 'OP', 'ASTOP', 'VSOP'):
+        for a in ('SP', 'OP', 'VSOP'):
             agreed, total, _ = result.agreement[c][a]
             assert agreed == total, (c, a)
+        agreed, total, _ = result.agreement[c]['ASTOP']  # sampling: 99.77% at worst (docs)
+        assert agreed >= 0.98 * total, c
     text = result.markdown()
     assert 'VSOP' in text and 'label-free optimum' in text and 'swap tie' in text
     assert result.csv().count('\n') == 1 + 5 * 6
