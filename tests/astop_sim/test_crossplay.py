@@ -4,7 +4,7 @@ import pathlib
 
 from astop_policy.core.errors import ConfigError
 from astop_sim.crossplay import (arrangements, CrossplayConfig, DEFAULT_OUT_ROOT, main,
-                                 make_output_dir, make_schedule, run_session, table,
+                                 make_output_dir, make_schedule, pairings, run_session, table,
                                  what_was_kept)
 import numpy as np
 import pytest
@@ -28,6 +28,39 @@ def test_schedule_seats_different_seeds_and_cycles_arrangements(repo_root):
     mixed = [e['arrangement'] for e in schedule if e['pairing'] == ['SP', 'SP', 'ASTOP']]
     assert len({tuple(a) for a in mixed}) == 3
     assert all(f.name.startswith('fig5-') for seat in files for f in seat)
+
+
+def test_the_paper_learners_give_the_paper_pairings_in_its_order():
+    assert pairings('fig3') == [('SP', 'SP'), ('SP', 'ASTOP'), ('ASTOP', 'ASTOP')]
+    assert pairings('fig5') == [('SP', 'SP', 'SP'), ('SP', 'SP', 'ASTOP'),
+                                ('SP', 'ASTOP', 'ASTOP'), ('ASTOP', 'ASTOP', 'ASTOP')]
+
+
+def test_vsop_pairings_are_every_multiset_of_the_drone_count():
+    assert len(pairings('fig3', ('SP', 'ASTOP', 'VSOP'))) == 6
+    assert len(pairings('fig5', ('SP', 'ASTOP', 'VSOP'))) == 10
+
+
+def test_a_schedule_with_vsop_seats_shipped_vsop_policies(repo_root):
+    config = CrossplayConfig(graphs=('fig3',), trials=2, learners=('ASTOP', 'VSOP'),
+                             policies=str(repo_root / 'policies'))
+    schedule, _ = make_schedule('fig3', config, ['cf0', 'cf1'], np.random.default_rng(0))
+    assert {tuple(e['pairing']) for e in schedule} == {
+        ('ASTOP', 'ASTOP'), ('ASTOP', 'VSOP'), ('VSOP', 'VSOP')}
+    assert any(pid.startswith('fig3-vsop-') for e in schedule for pid in e['policy_ids'])
+
+
+def test_an_unknown_learner_is_refused(capsys):
+    assert main(['--learners', 'SP,OP']) == 2
+    assert ("crossplay: error: learners must be distinct names from ('SP', 'ASTOP', 'VSOP'), "
+            "got 'SP,OP'") in capsys.readouterr().err
+
+
+def test_table_ends_with_the_label_free_optimum():
+    rows = [{'drones': ['cf0', 'cf1'], 'pairing': ['SP', 'SP'], 'normalized_reward': 1.0,
+             'game_reward_of_decisions': 1.0, 'collision_count': 0}]
+    assert table('fig3', rows, 1, ceiling=0.8).splitlines()[-1].split()[:3] == [
+        'LABEL-FREE', 'optimum', '0.800']
 
 
 def test_missing_policies_are_reported(tmp_path):

@@ -19,7 +19,11 @@ distinct seat arrangements of it ((SP, SP, ASTOP), (SP, ASTOP, SP), (ASTOP, SP, 
 every trial seats policies of pairwise different seeds drawn from ``policies/`` with a seeded
 generator. Each reported reward is the mean *normalised simulated* reward over a pairing's
 trials (1.0 = the graph's best joint action), with its standard error; the game reward of
-the same teams' decisions is printed beside it.
+the same teams' decisions is printed beside it, and the game's label-free optimum (the best
+cross-play any policy reaches without relying on labels) below. ``--learners`` chooses the
+learners paired: the paper's SP and ASTOP by default (its Tables 2 and 3), or with VSOP, this
+project's learner beyond the paper (``--learners SP,ASTOP,VSOP``: 6 pairings on fig3, 10 on
+fig5).
 
 Everything goes to a new output folder (``--out``, which must not exist or be empty; by
 default a new ``out/crossplay/<YYYY_MM_DD-HH_MM_SS>``): nothing of an earlier run is ever
@@ -46,7 +50,9 @@ from typing import Sequence
 
 from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, float_arg,
                                       int_arg, run_command)
+from astop_policy.core.game import load_game
 from astop_policy.core.graph import Graph, load_graph
+from astop_policy.core.objectives import label_free_optimum
 from astop_policy.flight import COMMAND_MODES
 from astop_sim.fleet import dump_fleet, fleet_for_graph, params_file, seats_of, SERVER_NODE
 from astop_sim.processes import (executable, interrupt_on_signals, Interrupted, ProcessGroup,
@@ -54,12 +60,12 @@ from astop_sim.processes import (executable, interrupt_on_signals, Interrupted, 
 import numpy as np
 import yaml
 
-#: The paper's pairings: Table 2 (fig3, two drones) and Table 3 (fig5, three drones).
-PAIRINGS = {
-    'fig3': (('SP', 'SP'), ('SP', 'ASTOP'), ('ASTOP', 'ASTOP')),
-    'fig5': (('SP', 'SP', 'SP'), ('SP', 'SP', 'ASTOP'), ('SP', 'ASTOP', 'ASTOP'),
-             ('ASTOP', 'ASTOP', 'ASTOP')),
-}
+#: Drones of the graphs with shipped policies: Table 2 (fig3) and Table 3 (fig5).
+DRONES = {'fig3': 2, 'fig5': 3}
+#: Learners whose policies ship in policies/ (VSOP is this project's, beyond the paper).
+LEARNERS = ('SP', 'ASTOP', 'VSOP')
+#: The paper's learners; their pairings are Tables 2 and 3.
+PAPER_LEARNERS = ('SP', 'ASTOP')
 BACKENDS = ('pybullet', 'crazyswarm2')
 #: Most trials per pairing (trial ids are uint32; a session of this many runs for days).
 MAX_TRIALS = 100_000
@@ -75,7 +81,10 @@ class CrossplayConfig:
     """One simulated cross-play session per graph."""
 
     graphs: tuple[str, ...] = ('fig3', 'fig5')
-    """Graphs to play (each with its pairings from PAIRINGS)."""
+    """Graphs to play (keys of DRONES)."""
+    learners: tuple[str, ...] = PAPER_LEARNERS
+    """Learners to pair (from LEARNERS): every multiset of them of the graph's drone count,
+    as in :func:`pairings`."""
     trials: int = 30
     """Trials per pairing."""
     policies: str = ''
@@ -115,8 +124,12 @@ class CrossplayConfig:
         :raises ConfigError: for out-of-range fields.
         """
         for g in self.graphs:
-            if g not in PAIRINGS:
-                raise ConfigError(f'graph {g!r} has no pairings; choose from {list(PAIRINGS)}')
+            if g not in DRONES:
+                raise ConfigError(f'graph {g!r} has no pairings; choose from {list(DRONES)}')
+        if not self.learners or len(set(self.learners)) != len(self.learners) or any(
+                a not in LEARNERS for a in self.learners):
+            raise ConfigError(f'learners must be distinct names from {LEARNERS}, got '
+                              f'{",".join(self.learners)[:100]!r}')
         if not 1 <= self.trials <= MAX_TRIALS:
             raise ConfigError(f'trials must be in 1..{MAX_TRIALS}, got {self.trials}')
         if self.seed < 0:
@@ -201,6 +214,19 @@ def policies_dir(given: str) -> pathlib.Path:
         return pathlib.Path('policies')
 
 
+def pairings(graph: str, learners: Sequence[str] = PAPER_LEARNERS) -> list[tuple[str, ...]]:
+    """
+    Return the pairings of a graph: every multiset of learners of its drone count.
+
+    Ordered from all-first-learner to all-last, so the paper's learners give its Tables 2 and 3
+    in its order: (SP, SP), (SP, ASTOP), (ASTOP, ASTOP) on fig3.
+
+    :param graph: a key of DRONES.
+    :param learners: distinct learners, in the order to list them.
+    """
+    return list(itertools.combinations_with_replacement(learners, DRONES[graph]))
+
+
 def make_schedule(graph: str, config: CrossplayConfig, drones: list[str],
                   rng: np.random.Generator) -> tuple[list[dict], list[set[pathlib.Path]]]:
     """Trials of one graph and, per seat, the policy files the drone of that seat needs."""
@@ -212,7 +238,7 @@ def make_schedule(graph: str, config: CrossplayConfig, drones: list[str],
         raise ConfigError(f'{root / graph}: need policies of at least {n} seeds, found '
                           f'{len(seeds_available)} (run: astop policies)')
     schedule, files = [], [set() for _ in range(n)]
-    for pairing in PAIRINGS[graph]:
+    for pairing in pairings(graph, config.learners):
         orders = arrangements(pairing)
         for t in range(config.trials):
             order = orders[t % len(orders)]
@@ -449,15 +475,24 @@ def _say(line: str) -> None:
         pass
 
 
-def table(graph_name: str, rows: list[dict], trials: int) -> str:
-    """Return the pairing table of one graph (Table 2 or 3), computed in simulation."""
+def table(graph_name: str, rows: list[dict], trials: int,
+          learners: Sequence[str] = PAPER_LEARNERS, ceiling: float | None = None) -> str:
+    """
+    Return the pairing table of one graph (Table 2 or 3), computed in simulation.
+
+    :param graph_name: the graph.
+    :param rows: its trial results.
+    :param trials: trials per pairing.
+    :param learners: the learners paired.
+    :param ceiling: the game's label-free optimum (normalised), printed as the last row.
+    """
     n = len(rows[0]['drones']) if rows else 0
     lines = [f'{graph_name}: {n} drones, simulated cross-play; reward normalised (1.0 = best '
              f'joint action), mean +- SE over {trials} trials per pairing; every trial seats '
              'policies of pairwise different seeds',
              f'  {"pairing":<24} {"sim reward":>15} {"game reward":>12} {"paper":>6} '
              f'{"collisions":>10} {"trials":>6}']
-    for pairing in PAIRINGS[graph_name]:
+    for pairing in pairings(graph_name, learners):
         sel = [r for r in rows if tuple(r['pairing']) == pairing]
         if not sel:
             continue
@@ -469,6 +504,9 @@ def table(graph_name: str, rows: list[dict], trials: int) -> str:
         lines.append(f'  {"(" + ", ".join(pairing) + ")":<24} {sim.mean():>7.3f} +- {sem:.3f} '
                      f'{np.nanmean(game):>12.3f} {paper if paper else "-":>6} '
                      f'{sum(r["collision_count"] for r in sel):>10} {len(sel):>6}')
+    if ceiling is not None:
+        lines.append(f'  {"LABEL-FREE optimum":<24} {ceiling:>7.3f} (game level, exact: the best '
+                     'cross-play any policy reaches without relying on labels)')
     return '\n'.join(lines)
 
 
@@ -478,6 +516,10 @@ def build_parser() -> argparse.ArgumentParser:
                             description=__doc__.strip().split('\n')[0])
     parser.add_argument('--graph', choices=['fig3', 'fig5', 'both'], default='both',
                         help='graph(s) to play (default: both)')
+    parser.add_argument('--learners', default=','.join(PAPER_LEARNERS),
+                        help='learners to pair, comma-separated, from '
+                        f'{",".join(LEARNERS)} (default: %(default)s, the paper\'s Tables 2 and '
+                        '3; every multiset of the drone count is a pairing)')
     parser.add_argument('--trials', type=int_arg(),
                         help='trials per pairing (default: 30; --quick: 4)')
     parser.add_argument('--quick', action='store_true', help='4 trials per pairing')
@@ -513,6 +555,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     trials = args.trials if args.trials is not None else (4 if args.quick else 30)
     config = CrossplayConfig(graphs=('fig3', 'fig5') if args.graph == 'both' else (args.graph,),
+                             learners=tuple(a.strip() for a in args.learners.split(',')),
                              trials=trials, policies=args.policies, seed=args.seed,
                              real_time_factor=args.rtf, out=args.out, domain_id=args.domain_id,
                              record=args.record, storage=args.storage, backend=args.backend,
@@ -526,7 +569,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for graph_name in config.graphs:
             where = (f'PyBullet world at real-time factor {config.real_time_factor:g}'
                      if config.backend == 'pybullet' else 'the running Crazyswarm2 server')
-            print(f'{graph_name}: {len(PAIRINGS[graph_name]) * trials} trials '
+            n_pairings = len(pairings(graph_name, config.learners))
+            print(f'{graph_name}: {n_pairings * trials} trials '
                   f'({trials} per pairing) on {where}, {config.modes[0]} commands, poses from '
                   f'{config.modes[1]}', flush=True)
             start = time.monotonic()
@@ -541,7 +585,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     return 128 + exc.signum
                 raise
             wall = time.monotonic() - start
-            tables.append(table(graph_name, rows, trials)
+            ceiling = label_free_optimum(load_game(graph_name)).normalised
+            tables.append(table(graph_name, rows, trials, config.learners, ceiling)
                           + f'\n  {len(rows)} trials in {wall:.0f} s wall '
                           f'({60 * len(rows) / wall:.1f} trials/min); results: '
                           f'{pathlib.Path(config.out) / graph_name / "results.jsonl"}')
