@@ -57,8 +57,6 @@ CASES = [
     ('too many iterations', ['train', 'fig3', '--iterations', '100000000000'],
      'astop: error: fig3: 100000000000 training iterations, more than the limit of 1000000000 '
      '(lower --iterations or --samples-per-action)'),
-    ('too big a batch', ['train', 'fig3', '--batch-size', '2097152'],
-     'astop: error: batch_size 2097152 is more than the limit of 1048576'),
     ('policy id that is a path', ['train', 'fig3', '--policy-id', '../x'],
      "astop: error: policy id '../x' must be 1 to 200 letters, digits, '_', '-' or '.' (it "
      'names the policy file)'),
@@ -78,7 +76,7 @@ CASES = [
      'astop: error: {d}/afile: File exists'),
     ('unknown command', ['tran'],
      "astop: error: argument command: invalid choice: 'tran' (choose from 'train', 'crossplay', "
-     "'reproduce', 'demo', 'table1', 'policies', 'bench') (see 'astop --help')"),
+     "'reproduce', 'demo', 'table1', 'verify', 'policies', 'bench') (see 'astop --help')"),
 ]
 
 

@@ -25,8 +25,6 @@ import numpy as np
 DEFAULT_OUT = 'out'
 #: Most training iterations of one policy (a run at the limit takes minutes).
 MAX_ITERATIONS = 10**9
-#: Largest training batch (each iteration of a batch holds a few arrays of int64).
-MAX_BATCH = 2**20
 #: Most worker processes.
 MAX_WORKERS = 64
 _ARG_TYPES = {int: int_arg(), float: float_arg, str: str}
@@ -83,12 +81,10 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     game = load_game(args.graph, args.scoring)
     config = dataclass_from_args(TrainConfig, args).validate()
-    iterations, batch = config.budget(game)
+    iterations = config.budget(game)
     if iterations > MAX_ITERATIONS:
         raise ConfigError(f'{game.name}: {iterations} training iterations, more than the limit '
                           f'of {MAX_ITERATIONS} (lower --iterations or --samples-per-action)')
-    if batch > MAX_BATCH:
-        raise ConfigError(f'batch_size {batch} is more than the limit of {MAX_BATCH}')
     start = time.perf_counter()
     result = train(game, config, np.random.default_rng(config.seed))
     seconds = time.perf_counter() - start
