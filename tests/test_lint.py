@@ -1,9 +1,10 @@
 """
-Run ament's Python linters, ament_flake8 and ament_pep257, over the whole repository.
+Run ament's Python linters, ament_flake8 and ament_pep257, over tests/ and tools/.
 
 Both run as the ament_lint tools would in a colcon test, with their default configuration
-(google import order, 99 columns, single quotes, pep257 docstrings), over the project's own
-Python code in src/, tests/ and tools/. A failure prints every finding.
+(google import order, 99 columns, single quotes, pep257 docstrings). The packages' own code is
+linted by each package's test/ (test_flake8.py, test_pep257.py), which ``colcon test`` and this
+suite both run. A failure prints every finding.
 """
 
 import pathlib
@@ -11,12 +12,12 @@ import subprocess
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-PATHS = ['src', 'tests', 'tools']
+PATHS = ['tests', 'tools']
 
 
 def _lint(module: str) -> tuple[int, str]:
     """
-    Run ``python -m <module> src tests tools`` from the repository root.
+    Run ``python -m <module> tests tools`` from the repository root.
 
     :returns: the exit code and the findings (the output without the lists of checked files).
     """

@@ -24,6 +24,7 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='The ASTOP ROS 2 project',
     maintainer_email='astop-ros2@users.noreply.github.com',
     description='ASTOP, OP and SP learners, policy files, cross-play, and the drone node.',

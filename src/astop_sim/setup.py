@@ -18,6 +18,7 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'pybullet'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='The ASTOP ROS 2 project',
     maintainer_email='astop-ros2@users.noreply.github.com',
     description='PyBullet Crazyflie world, referee, cross-play runner and bag tools.',
