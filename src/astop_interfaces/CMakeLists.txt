@@ -10,6 +10,8 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Contact.msg"
   "msg/Decision.msg"
+  "msg/FlightStatus.msg"
+  "msg/SimEvent.msg"
   "msg/Trial.msg"
   "msg/TrialResult.msg"
   "srv/ResetWorld.srv"

@@ -2,8 +2,9 @@
 
 # stamp: sim time of the decision; frame_id: 'world' (frame of the waypoints).
 std_msgs/Header header
-# Trial this decision answers (Trial.trial_id).
+# Trial this decision answers (Trial.trial_id) and its session (Trial.session_id).
 uint32 trial_id
+string session_id
 # Drone name (its namespace).
 string drone
 # Learning algorithm of the policy: 'SP', 'OP', 'ASTOP' or 'RANDOM'.

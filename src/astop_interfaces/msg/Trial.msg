@@ -4,6 +4,9 @@
 # stamp: sim time of the announcement; frame_id: 'world'.
 std_msgs/Header header
 uint32 trial_id
+# Random id of the session (cross-play run) the trial belongs to; nodes of another session
+# ignore it ('' outside a session).
+string session_id
 # Fingerprint of the graph the trial is played on (sha256 of its canonical form, hex).
 string graph_fingerprint
 # drones[i] plays seat seats[i] with the policy policy_ids[i]; an empty policy id means

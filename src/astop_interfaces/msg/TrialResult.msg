@@ -8,6 +8,8 @@ uint8 OUTCOME_NO_DECISION=3
 # stamp: sim time the trial ended; frame_id: 'world'.
 std_msgs/Header header
 uint32 trial_id
+# The trial's session (Trial.session_id).
+string session_id
 string graph_fingerprint
 # Per participating drone, in the order of the Trial announcement.
 string[] drones
@@ -39,3 +41,23 @@ float64 duration
 # Normalised game reward of the decided joint action (NaN unless every drone decided): the
 # simulated reward equals it when every drone reached its decided location.
 float64 game_reward
+# False when the trial cannot be scored as a coordination result: a participant stopped
+# responding or the simulation stalled (invalid_reasons says which). An invalid trial is
+# reported and left out of every table; its other fields are what the referee saw.
+bool valid
+# Why the trial is invalid, one entry per cause, each '<code>: <detail>'; codes: 'stalled' (a
+# drone's flight status paused longer than stall_limit of sim time), 'client_lost' (the world
+# went on without a robot's late client), 'watchdog' (the commander watchdog fired),
+# 'frame_gap' (pose frames missing for longer than max_frame_gap), 'sim_stalled' (sim time
+# stopped for the referee's watchdog), 'no_decision', 'reset' (the world was reset during the
+# trial).
+string[] invalid_reasons
+# Messages ignored because they belong to another trial: pose frames and contacts stamped
+# before it started, decisions and flight statuses of another trial id.
+uint32 ignored_messages
+# Setpoints the world dropped because they were stamped for an earlier trial (before the
+# robot's last reset or notify_setpoints_stop, or after a reset before the next take-off).
+uint32 dropped_setpoints
+# Messages refused because they came from a publisher the session did not start, named
+# another session, or named another drone than their topic's.
+uint32 refused_messages
