@@ -38,6 +38,7 @@ TRIAL_TOPIC = '/trial'
 TRIAL_RESULT_TOPIC = '/trial_result'
 POSES_TOPIC = '/poses'
 CONTACTS_TOPIC = '/contacts'
+SIM_EVENTS_TOPIC = '/sim_events'
 MARKERS_TOPIC = '/markers'
 DRONE_MARKERS_TOPIC = '/drone_markers'
 RESET_SERVICE = '/reset_world'
@@ -45,6 +46,11 @@ TF_TOPIC = '/tf'
 CLOCK_TOPIC = '/clock'
 #: Crazyswarm2's world frame (ENU, z up) of every position.
 FRAME_ID = 'world'
+#: Node names of the session's processes (the world is Crazyswarm2's server).
+SERVER_NODE = 'crazyflie_server'
+REFEREE_NODE = 'referee'
+#: Longest sim time between two flight statuses of a flying drone (/<drone>/flight), s.
+STATUS_PERIOD = 0.2
 
 
 def drone_topic(drone: str, name: str) -> str:
@@ -90,9 +96,11 @@ TF_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 #: best effort like the publisher, with a queue deep enough for a second of frames.
 POSE_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                           durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-#: Contacts and markers: reliable, volatile.
+#: Contacts, world events and markers: reliable, volatile.
 EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: A drone's flight statuses (/<drone>/flight): reliable, volatile, 20 s of them at 5 Hz.
+FLIGHT_QOS = EVENT_QOS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +123,9 @@ class Param:
     """Extra validation: returns a reason when the value is invalid."""
     item: type = str
     """Element type of a list parameter (str, float or int)."""
+    fixed: bool = False
+    """It affects scoring: read-only while the node is in a session (a non-empty
+    ``session_id`` parameter), whoever asks."""
 
     @property
     def type(self) -> Parameter.Type:  # noqa: A003
@@ -150,6 +161,27 @@ class Param:
             return f'{self.name} must be {_TYPE_WORDS[self.type][0]}{hint}, got {got}'
         return self.problem(list(override.value) if isinstance(self.default, list)
                             else override.value)
+
+
+def _session_ok(value: str) -> str | None:
+    if len(value) > 64 or not all(c.isalnum() or c in '-_' for c in value):
+        return 'must be at most 64 letters, digits, - or _'
+    return None
+
+
+#: The session id parameter of every node of a session (the runner makes a random one).
+SESSION_PARAM = Param('session_id', '', "Random id of the session this node belongs to ('': "
+                      'none); trials, decisions and results of another session are ignored, '
+                      'and parameters that affect scoring are read-only', read_only=True,
+                      check=_session_ok)
+#: A name of a node whose publishers a node trusts (astop_policy.sources).
+NODE_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+
+
+def node_names_ok(value: list) -> str | None:
+    """Why a list of node names is not acceptable, or None."""
+    bad = [v for v in value if not NODE_NAME.match(v)]
+    return f'{brief(bad[0])} is not a node name' if bad else None
 
 
 _ARRAY_TYPES = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
@@ -192,7 +224,9 @@ def declare_parameters(node: Node, params: Sequence[Param],
 
     Their start-up values are validated (overrides before rclpy's descriptor check sees
     them), and invalid values set later are rejected. Then a parameter given to the node that
-    it does not declare is refused (:func:`refuse_unknown_parameters`).
+    it does not declare is refused (:func:`refuse_unknown_parameters`). When the node has a
+    non-empty ``session_id`` parameter, the ``fixed`` parameters (and ``use_sim_time``, when
+    given) cannot be set at all: they affect scoring.
 
     :param more_to_come: the node declares more parameters itself (e.g. from a fleet file)
         and calls :func:`refuse_unknown_parameters` once it has.
@@ -229,8 +263,15 @@ def declare_parameters(node: Node, params: Sequence[Param],
         refuse_unknown_parameters(node)
 
     def on_set(changes: list) -> SetParametersResult:  # noqa: ANN001
+        session = values.get('session_id')
         for change in changes:
             spec = by_name.get(change.name)
+            fixed = (spec is not None and spec.fixed) or (
+                change.name == 'use_sim_time' and 'use_sim_time' in overrides)
+            if session and fixed:
+                return SetParametersResult(successful=False, reason=(
+                    f'{change.name} is fixed for the session {bounded(session, 40)}: '
+                    'parameters that affect scoring are read-only while a session runs'))
             if spec is None:
                 continue
             reason = spec.problem(change.value)
