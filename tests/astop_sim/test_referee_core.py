@@ -20,8 +20,9 @@ def _at(graph, *locations, z=0.01):
     return np.array([[graph.node[v].x, graph.node[v].y, z] for v in locations])
 
 
-def _scorer(game, timeout=30.0):
-    return TrialScorer(game, 7, ['cf0', 'cf1'], [0, 1], start_time=100.0, timeout=timeout)
+def _scorer(game, timeout=30.0, stall_limit=0.0):
+    return TrialScorer(game, 7, ['cf0', 'cf1'], [0, 1], start_time=100.0, timeout=timeout,
+                       config=RefereeConfig(stall_limit=stall_limit))
 
 
 def _fly(scorer, positions, start, end, step=0.01, quats=UPRIGHT):
@@ -37,8 +38,8 @@ def test_both_reached_scores_the_game_reward(game):
     s.decide('cf0', 2, 'ASTOP', 'a')
     s.decide('cf1', 5, 'ASTOP', 'b')
     _fly(s, _at(game.graph, 2, 5), 100.0, 101.0)
-    assert s.over(101.0)
-    score = s.score(101.0)
+    assert s.over()
+    score = s.score()
     assert score.reached_locations == [2, 5] and score.outcomes == ['reached', 'reached']
     assert score.normalized_reward == pytest.approx(0.8)
     assert score.game_reward_of_decisions == pytest.approx(0.8)
@@ -51,15 +52,16 @@ def test_not_over_before_settling(game):
     s.decide('cf0', 2, 'SP', 'a')
     s.decide('cf1', 5, 'SP', 'b')
     _fly(s, _at(game.graph, 2, 5), 100.0, 100.3)
-    assert not s.over(100.3)
+    assert not s.over()
 
 
 def test_not_over_until_every_drone_decided(game):
     s = _scorer(game)
     s.decide('cf0', 2, 'SP', 'a')
     _fly(s, _at(game.graph, 2, 5), 100.0, 101.0)
-    assert not s.over(101.0)
-    assert s.over(130.0)
+    assert not s.over()
+    s.poses(130.0, _at(game.graph, 2, 5), UPRIGHT)
+    assert s.over()
 
 
 def test_drone_outside_every_circle_timed_out(game):
@@ -92,8 +94,8 @@ def test_tumbled_drone_crashed(game):
     flipped[1] = [math.sin(math.radians(45)), 0.0, 0.0, math.cos(math.radians(45))]  # 90 deg
     s.poses(100.0, _at(game.graph, 2, 5), flipped)
     _fly(s, _at(game.graph, 2, 5), 100.01, 101.0)
-    assert s.over(101.0)
-    assert s.score(101.0).outcomes == ['reached', 'crashed']
+    assert s.over()
+    assert s.score().outcomes == ['reached', 'crashed']
 
 
 def test_same_location_scores_zero(game):
@@ -140,13 +142,150 @@ def test_mocap_noise_does_not_prevent_settling(game):
     base = _at(game.graph, 2, 5)
     for k in range(100):
         s.poses(100.0 + 0.01 * k, base + rng.normal(0, 0.001, base.shape), UPRIGHT)
-    assert s.over(100.99)
+    assert s.over()
 
 
-def test_timeout(game):
+def test_a_trial_ends_at_its_timeout_exactly(game):
     s = _scorer(game, timeout=5.0)
-    assert not s.over(104.9)
-    assert s.over(105.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    moving = _at(game.graph, 2, 5)
+    t = 100.0
+    while t < 104.995:
+        moving[0, 0] += 0.001  # never settles
+        s.poses(t, moving, UPRIGHT)
+        t += 0.01
+    assert not s.over()
+    at_timeout = moving[0, 0]
+    s.poses(105.0, moving, UPRIGHT)
+    assert s.over()
+    moving[0, 0] += 5.0  # far away after the timeout: not the scored state
+    s.poses(105.01, moving, UPRIGHT)
+    score = s.score()
+    assert score.duration == 5.0
+    assert s.position[0, 0] == at_timeout
+    assert score.valid
+
+
+def test_a_frame_past_the_timeout_ends_the_trial_on_the_state_before_it(game):
+    s = _scorer(game, timeout=5.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    off = _at(game.graph, 2, 5)
+    off[1, 0] += 0.5
+    _fly(s, off, 100.0, 104.6)
+    s.poses(107.8, _at(game.graph, 2, 5), UPRIGHT)  # the first frame after a stall
+    score = s.score()
+    assert score.duration == 5.0
+    assert score.reached_locations == [2, -1]
+    assert not score.valid and score.invalid_reasons[0].startswith('frame_gap: no pose frame')
+
+
+def test_a_gap_in_the_frames_makes_the_trial_invalid(game):
+    s = _scorer(game)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    off = _at(game.graph, 2, 5) + [0.5, 0.0, 0.0]
+    _fly(s, off, 100.0, 101.0)
+    _fly(s, off, 101.3, 102.0)
+    score = s.score(102.0)
+    assert [r.split(':')[0] for r in score.invalid_reasons] == ['frame_gap']
+
+
+def test_gaps_within_the_limit_keep_the_trial_valid(game):
+    s = _scorer(game)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    _fly(s, _at(game.graph, 2, 5) + [0.5, 0.0, 0.0], 100.0, 103.0, step=0.2)
+    for t in (100.0, 101.0, 102.0, 103.0):
+        s.flight('cf0', t, done=False)
+        s.flight('cf1', t, done=False)
+    assert s.score(103.0).valid
+
+
+def test_a_drone_whose_flight_statuses_pause_makes_the_trial_invalid(game):
+    s = _scorer(game, stall_limit=2.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    for t in (100.1, 100.3, 100.5, 104.0):  # 3.5 s of sim time without a status
+        s.flight('cf1', t, done=False)
+    s.flight('cf1', 104.2, done=True)
+    s.flight('cf0', 100.1, done=True)
+    _fly(s, _at(game.graph, 2, 5), 100.0, 105.0)
+    score = s.score()
+    assert score.invalid_reasons == ['stalled: cf1 sent no flight status for 3.50 s of sim '
+                                     'time (limit 2 s)']
+
+
+def test_a_drone_still_flying_without_statuses_at_the_end_stalled(game):
+    s = _scorer(game, timeout=5.0, stall_limit=2.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    s.flight('cf0', 100.1, done=True)
+    s.flight('cf1', 100.1, done=False)  # and nothing after it
+    _fly(s, _at(game.graph, 2, 5) + [0.5, 0.0, 0.0], 100.0, 105.0)
+    assert s.score().invalid_reasons[0].startswith('stalled: cf1 sent no flight status for '
+                                                   '4.90 s')
+
+
+def test_a_drone_that_never_flies_stalled_and_without_a_check_it_is_valid(game):
+    for limit, valid in ((2.0, False), (0.0, True)):
+        s = TrialScorer(game, 7, ['cf0', 'cf1'], [0, 1], 100.0, 5.0,
+                        RefereeConfig(stall_limit=limit))
+        s.decide('cf0', 2, 'SP', 'a')
+        s.decide('cf1', 5, 'SP', 'b')
+        s.flight('cf0', 100.1, done=True)
+        _fly(s, _at(game.graph, 2, 5) + [0.5, 0.0, 0.0], 100.0, 105.0)
+        assert s.score().valid is valid
+
+
+def test_a_drone_without_a_decision_makes_the_trial_invalid(game):
+    s = _scorer(game, timeout=1.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.flight('cf0', 100.1, done=True)
+    _fly(s, _at(game.graph, 2, 5), 100.0, 101.0)
+    score = s.score()
+    assert score.outcomes == ['reached', 'no_decision']
+    assert score.invalid_reasons == ['no_decision: cf1 published no decision for the trial']
+
+
+@pytest.mark.parametrize('kind, robot, code', [
+    ('client_lost', 'cf1', 'client_lost'), ('watchdog', 'cf0', 'watchdog'),
+    ('reset', '', 'reset'), ('client_lost', 'cf2', None), ('client_late', 'cf1', None)])
+def test_world_events_that_make_a_trial_invalid(game, kind, robot, code):
+    s = _scorer(game, timeout=1.0)
+    s.decide('cf0', 2, 'SP', 'a')
+    s.decide('cf1', 5, 'SP', 'b')
+    s.flight('cf0', 100.1, done=True)
+    s.flight('cf1', 100.1, done=True)
+    s.event(kind, robot, 99.0)  # before the trial: not its business
+    s.event(kind, robot, 100.5)
+    _fly(s, _at(game.graph, 2, 5), 100.0, 101.0)
+    reasons = s.score().invalid_reasons
+    assert [r.split(':')[0] for r in reasons] == ([code] if code else [])
+
+
+def test_setpoints_of_another_trial_and_strangers_are_counted(game):
+    s = _scorer(game, timeout=1.0)
+    s.event('stale_setpoints', 'cf0', 100.2, count=7)
+    s.event('foreign_setpoints', 'cf1', 100.3, count=3)
+    s.event('stale_setpoints', 'cf0', 101.5, count=50)  # after the end
+    s.poses(99.9, _at(game.graph, 2, 5), UPRIGHT)
+    s.contact('cf0', 'cf1', time=99.5)
+    _fly(s, _at(game.graph, 2, 5), 100.0, 101.1)
+    s.event('stale_setpoints', 'cf0', 101.5, count=50)
+    score = s.score()
+    assert (score.dropped_setpoints, score.refused_messages, score.ignored_messages) == (7, 3, 2)
+
+
+def test_sim_time_that_stops_ends_the_trial_invalid(game):
+    s = _scorer(game)
+    _fly(s, _at(game.graph, 2, 5), 100.0, 100.5)
+    s.stop(100.5, 'sim_stalled', 'sim time did not advance for 20 s of wall time')
+    score = s.score()
+    assert score.duration == pytest.approx(0.5)
+    assert 'sim_stalled: sim time did not advance for 20 s of wall time' in \
+        score.invalid_reasons
 
 
 def test_tilt_of_quaternions():
@@ -166,7 +305,7 @@ def test_location_radius_is_configurable(game):
 def test_contact_from_before_the_trial_is_ignored(game):
     s = _scorer(game)
     s.contact('cf0', 'cf1', time=99.5)
-    assert s.score(100.0).contact_count == 0
+    assert s.contacts == 0
     s.contact('cf0', 'cf1', time=100.2)
     assert s.score(100.3).contact_count == 1
 

@@ -22,7 +22,17 @@ Rules (docs/referee.md):
   episode ends when the pair is outside 1.25 times the ellipsoid again (hysteresis).
   Contacts and keep-out entries are also counted on their own.
 * The trial ends when every drone has crashed or is *settled* inside its decided location
-  (staying within ``settle_radius`` of one point for ``settle_time``), or at the timeout.
+  (staying within ``settle_radius`` of one point for ``settle_time``), or at the timeout,
+  exactly: a trial that times out is scored on the last frame stamped at or before the
+  timeout, and lasts the timeout.
+* A trial is *invalid* (scored, reported, and left out of every table: it measures no
+  coordination) when a participant stopped responding or the simulation stalled: pose frames
+  missing for longer than ``max_frame_gap`` of sim time; a flying drone's flight statuses
+  pausing longer than ``stall_limit``; the world going on without a robot's late client, or
+  its commander watchdog firing (the client's setpoints stopped), or a reset during the
+  trial; a drone without a decision; sim time that stopped (the referee's watchdog).
+  Messages of another trial (frames and contacts stamped before it started, decisions and
+  statuses of another trial id) are ignored and counted.
 """
 
 from __future__ import annotations
@@ -37,6 +47,14 @@ import numpy as np
 REACHED, CRASHED, TIMED_OUT, NO_DECISION = 'reached', 'crashed', 'timed_out', 'no_decision'
 #: Outcome names in the order of TrialResult's OUTCOME_* constants.
 OUTCOMES = (REACHED, CRASHED, TIMED_OUT, NO_DECISION)
+#: Codes of the reasons a trial is invalid (TrialResult.invalid_reasons: '<code>: <detail>').
+INVALID_CODES = ('stalled', 'client_lost', 'watchdog', 'frame_gap', 'sim_stalled',
+                 'no_decision', 'reset')
+#: World events (SimEvent kinds, by name) that invalidate the trial of the robot concerned.
+INVALIDATING_EVENTS = {'client_lost': 'the world went on without its late client',
+                       'watchdog': 'the commander watchdog fired (its setpoints stopped)'}
+#: Two sim times closer than this are the same instant, s (stamps are whole nanoseconds).
+TIME_EPS = 1e-6
 
 
 @dataclasses.dataclass
@@ -58,6 +76,12 @@ class RefereeConfig:
     """A drone is settled when it stays within this distance of one point, m ..."""
     settle_time: float = 0.5
     """... for this long, s."""
+    max_frame_gap: float = 0.25
+    """Longest sim-time gap between two pose frames of a valid trial, s (frames come every
+    0.01 s)."""
+    stall_limit: float = 2.0
+    """Longest sim-time pause in a flying drone's flight statuses of a valid trial, s (they come
+    every 0.2 s); 0 does not check them (e.g. drones that publish none)."""
 
 
 @dataclasses.dataclass
@@ -93,6 +117,16 @@ class TrialScore:
     duration: float
     game_reward_of_decisions: float | None
     """Normalised game reward of the decided joint action when every drone decided."""
+    valid: bool = True
+    """False when a participant stopped responding or the simulation stalled."""
+    invalid_reasons: list[str] = dataclasses.field(default_factory=list)
+    """Why it is invalid: '<code>: <detail>' each (codes: INVALID_CODES)."""
+    ignored_messages: int = 0
+    """Messages of another trial, ignored."""
+    dropped_setpoints: int = 0
+    """Setpoints of an earlier trial the world dropped (as it reported them)."""
+    refused_messages: int = 0
+    """Messages refused (another session's, a stranger's); the node adds its own count."""
 
     def as_dict(self) -> dict:
         """Plain data for the JSON-lines results file."""
@@ -160,23 +194,101 @@ class TrialScorer:
         self.keepout_entries = 0
         self.early_frames = 0
         """Frames stamped before the trial started (ignored)."""
+        self.ignored = 0
+        """Other messages of another trial (ignored): contacts, decisions, statuses."""
+        self.dropped_setpoints = 0
+        self.refused = 0
+        self.deadline = start_time + timeout
+        self.end_time: float | None = None
+        """Sim time the trial ended (None while it runs)."""
+        self.last_frame = start_time
+        self.invalid: dict[str, str] = {}
+        """Reasons the trial is invalid: code -> detail (the first one of each code)."""
+        self.status_time = np.full(n, np.nan)
+        """Sim time of each drone's latest flight status."""
+        self.flying = np.zeros(n, dtype=bool)
+        self.longest_pause = np.zeros(n)
         ids = np.array(self.graph.locations)
         self._loc_ids = ids
         self._loc_xy = np.array([[self.graph.node[v].x, self.graph.node[v].y] for v in ids])
+
+    def invalidate(self, code: str, detail: str) -> None:
+        """Flag the trial invalid (the first detail of each code is kept)."""
+        assert code in INVALID_CODES, code
+        self.invalid.setdefault(code, detail)
+
+    def covers(self, time: float | None) -> bool:
+        """Return whether sim time ``time`` is inside the trial (None: whether it runs)."""
+        if time is None:
+            return self.end_time is None
+        end = self.deadline if self.end_time is None else self.end_time
+        return self.start_time <= time <= end + TIME_EPS
 
     def decide(self, drone: str, location: int, algorithm: str, policy_id: str) -> None:
         """Record a drone's decision (the first one counts)."""
         if drone in self.drones and drone not in self.decisions:
             self.decisions[drone] = DecisionRecord(int(location), algorithm, policy_id)
 
+    def flight(self, drone: str, time: float, done: bool) -> None:
+        """
+        Take a drone's flight status at sim time ``time``: flying, or its flight is over.
+
+        A flying drone whose statuses pause longer than ``stall_limit`` makes the trial
+        invalid ('stalled'): its process stopped responding while the simulation went on.
+        """
+        if drone not in self.drones or not self.covers(time):
+            return
+        i = self.drones.index(drone)
+        last = self.status_time[i]
+        since = self.start_time if np.isnan(last) else last
+        if time < since:
+            return
+        if not np.isnan(last) and not self.flying[i]:
+            since = time  # its flight was over: it owed no status meanwhile
+        self._pause(i, time - since)
+        self.status_time[i] = time
+        self.flying[i] = not done
+
+    def _pause(self, i: int, pause: float) -> None:
+        self.longest_pause[i] = max(self.longest_pause[i], pause)
+        limit = self.config.stall_limit
+        if limit > 0 and pause > limit:
+            self.invalidate('stalled', f'{self.drones[i]} sent no flight status for '
+                            f'{pause:.2f} s of sim time (limit {limit:g} s)')
+
+    def event(self, kind: str, robot: str, time: float, count: int = 1) -> None:
+        """
+        Take a world event (SimEvent) at sim time ``time``.
+
+        :param kind: 'client_late', 'client_lost', 'watchdog', 'stale_setpoints',
+            'foreign_setpoints' or 'reset'.
+        :param robot: the robot concerned ('' for every robot).
+        :param count: how many setpoints (stale_setpoints, foreign_setpoints).
+        """
+        if not self.covers(time):
+            return
+        if kind == 'stale_setpoints':
+            self.dropped_setpoints += int(count)
+        elif kind == 'foreign_setpoints':
+            self.refused += int(count)
+        elif kind == 'reset':
+            self.invalidate('reset', f'the world was reset {time - self.start_time:.2f} s into '
+                            'the trial (the referee resets only between trials)')
+        elif kind in INVALIDATING_EVENTS and robot in self.drones:
+            self.invalidate(kind, f'{robot}: {INVALIDATING_EVENTS[kind]} at '
+                            f'{time - self.start_time:.2f} s')
+
     def contact(self, body_a: str, body_b: str, time: float | None = None) -> None:
         """
         Record a physical contact that began between two bodies.
 
         :param time: sim time the contact began, s; a contact from before the trial started
-            (delivered late) is ignored.
+            (delivered late) is ignored and counted.
         """
         if time is not None and time < self.start_time:
+            self.ignored += 1
+            return
+        if not self.covers(time):
             return
         if body_a in self.drones and body_b in self.drones and body_a != body_b:
             i, j = sorted((self.drones.index(body_a), self.drones.index(body_b)))
@@ -192,12 +304,24 @@ class TrialScorer:
         The frame is (N, 3) positions (m) and (N, 4) xyzw quaternions of the participating
         drones in announcement order (NaN rows: not tracked). A frame stamped before the trial
         started (delivered late, it shows the world before the reset) is ignored and counted.
+
+        The trial ends at the timeout, exactly: a frame stamped after it is not applied (the
+        state at the timeout is the last frame's at or before it). Frames more than
+        ``max_frame_gap`` apart make the trial invalid ('frame_gap').
         """
         if time < self.start_time:
             self.early_frames += 1
             return
-        positions = np.asarray(positions, dtype=float)
+        if self.end_time is not None:
+            return
         cfg = self.config
+        if time > self.deadline + TIME_EPS:
+            self._frame_gap(self.deadline)
+            self.end_time = self.deadline
+            return
+        self._frame_gap(time)
+        self.last_frame = time
+        positions = np.asarray(positions, dtype=float)
         tracked = ~np.isnan(positions).any(axis=1)
         moved = tracked & ~(np.linalg.norm(positions - self.anchor, axis=1)
                             <= cfg.settle_radius)
@@ -225,6 +349,17 @@ class TrialScorer:
             self.collisions += int((inside & ~self.episode).sum())
             self.episode = inside
             self.inside = inside
+        if time >= self.deadline - TIME_EPS:
+            self.end_time = self.deadline
+        elif len(self.decisions) == len(self.drones) and bool(self.settled(time).all()):
+            self.end_time = time
+
+    def _frame_gap(self, time: float) -> None:
+        gap = time - self.last_frame
+        if gap > self.config.max_frame_gap:
+            self.invalidate('frame_gap', f'no pose frame for {gap:.2f} s of sim time, '
+                            f'{self.last_frame - self.start_time:.2f} s into the trial (limit '
+                            f'{self.config.max_frame_gap:g} s)')
 
     def location_at(self, index: int) -> int:
         """Location whose circle contains drone ``index`` now, or -1."""
@@ -246,14 +381,42 @@ class TrialScorer:
             out[i] = slow and self.location_at(i) == decision.location
         return out
 
-    def over(self, time: float) -> bool:
-        """Return True at the timeout, or once every drone decided and settled (or crashed)."""
-        if time - self.start_time >= self.timeout:
-            return True
-        return len(self.decisions) == len(self.drones) and bool(self.settled(time).all())
+    def over(self) -> bool:
+        """
+        Return True once the trial has ended.
 
-    def score(self, time: float) -> TrialScore:
-        """Return the trial's score at sim time ``time`` (its end)."""
+        That is at the timeout, or on the first frame at which every drone decided and has
+        settled (or crashed).
+        """
+        return self.end_time is not None
+
+    def stop(self, time: float, code: str, detail: str) -> None:
+        """End the trial at ``time`` before its end, invalid (e.g. sim time stopped)."""
+        if self.end_time is None:
+            self.end_time = min(max(time, self.start_time), self.deadline)
+        self.invalidate(code, detail)
+
+    def _final_checks(self) -> None:
+        end = self.end_time
+        for i, drone in enumerate(self.drones):
+            if drone not in self.decisions:
+                self.invalidate('no_decision', f'{drone} published no decision for the trial')
+            elif self.flying[i] or np.isnan(self.status_time[i]):
+                since = self.start_time if np.isnan(self.status_time[i]) else \
+                    self.status_time[i]
+                self._pause(i, end - since)
+
+    def score(self, time: float | None = None) -> TrialScore:
+        """
+        Return the trial's score: at its end, or at sim time ``time`` if it has not ended.
+
+        Invalid-trial checks that need the end (no decision, a drone's last flight status
+        too long before it) are made here.
+        """
+        if self.end_time is None:
+            self.end_time = self.deadline if time is None else min(time, self.deadline)
+        self._final_checks()
+        time = self.end_time
         reached, outcomes = [], []
         for i, drone in enumerate(self.drones):
             if drone not in self.decisions:
@@ -294,4 +457,9 @@ class TrialScorer:
             collision_count=self.collisions, contact_count=self.contacts,
             keepout_entries=self.keepout_entries,
             min_separation=self.min_separation if math.isfinite(self.min_separation) else -1.0,
-            duration=time - self.start_time, game_reward_of_decisions=game_reward)
+            duration=self.timeout if time == self.deadline else time - self.start_time,
+            game_reward_of_decisions=game_reward,
+            valid=not self.invalid,
+            invalid_reasons=[f'{code}: {detail}' for code, detail in self.invalid.items()],
+            ignored_messages=self.early_frames + self.ignored,
+            dropped_setpoints=self.dropped_setpoints, refused_messages=self.refused)
