@@ -10,7 +10,15 @@ simulator or on real Crazyflies: it calls ``/<drone>/takeoff``, ``/<drone>/go_to
 position from ``/<drone>/pose`` or from ``/tf`` (``pose_source``; it keeps only its own
 transform). It reads no other drone's topics: it coordinates with nobody, by design
 (zero-shot coordination). Besides, it subscribes to the trial announcements (/trial) and
-publishes its decision (/<drone>/decision).
+the results (/trial_result), publishes its decision (/<drone>/decision), and while it flies a
+trial, its flight status (/<drone>/flight, at least every 0.2 s of sim time and once at the
+end), by which the referee knows the drone responds.
+
+It takes its inputs only from the session's publishers (:mod:`astop_policy.sources`): trials
+and results from the node ``referee_node``, its pose from ``server_node``; with a
+``session_id``, trials and results of another session are ignored, and the parameters that
+shape its flight are read-only. Poses stamped before the trial's announcement (the world
+before its reset) are not used.
 
 On a Trial that lists it, it publishes its Decision (the location its policy chose for its
 seat and the graph path to it) and flies the :class:`~astop_policy.flight.Mission`: take-off,
@@ -29,16 +37,20 @@ from __future__ import annotations
 import collections
 import math
 import sys
+from typing import Any
 
-from astop_interfaces.msg import Decision, Trial, TrialResult
+from astop_interfaces.msg import Decision, FlightStatus, Trial, TrialResult
 from astop_policy.core.errors import AstopError
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy, Policy
-from astop_policy.flight import Action, COMMAND_MODES, FlightConfig, Mission, ON_GOAL
-from astop_policy.rosutil import (declare_parameters, drone_topic, follow_sim_time, FRAME_ID,
-                                  LATCHED_QOS, node_main, OWN_POSE_QOS, Param, RESULT_QOS,
-                                  SETPOINT_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
+from astop_policy.flight import Action, COMMAND_MODES, FlightConfig, Mission, ON_GOAL, PHASES
+from astop_policy.rosutil import (declare_parameters, drone_topic, FLIGHT_QOS, follow_sim_time,
+                                  FRAME_ID, LATCHED_QOS, node_main, node_names_ok,
+                                  OWN_POSE_QOS, Param, REFEREE_NODE, RESULT_QOS, SERVER_NODE,
+                                  SESSION_PARAM, SETPOINT_QOS, STATUS_PERIOD, TF_TOPIC,
+                                  TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
+from astop_policy.sources import Inputs
 from builtin_interfaces.msg import Duration
 from crazyflie_interfaces.msg import FullState, Position
 from crazyflie_interfaces.srv import GoTo, Land, NotifySetpointsStop, Takeoff
@@ -73,11 +85,12 @@ PARAMS = (
           read_only=True),
     Param('graph', '', "Graph file or shipped graph name (default: the policies' graph)",
           read_only=True),
-    Param('height', 1.0, 'Cruise height, m', low=0.2, high=3.0),
-    Param('speed', 0.8, 'Speed along the path, m/s', low=0.05, high=1.0),
+    Param('height', 1.0, 'Cruise height, m', low=0.2, high=3.0, fixed=True),
+    Param('speed', 0.8, 'Speed along the path, m/s', low=0.05, high=1.0, fixed=True),
     Param('vertical_speed', 0.5, 'Mean speed of take-off and landing, m/s', low=0.05,
-          high=1.0),
-    Param('on_goal', 'land', "On the goal: 'land' or 'hover'", check=_one_of(ON_GOAL)),
+          high=1.0, fixed=True),
+    Param('on_goal', 'land', "On the goal: 'land' or 'hover'", check=_one_of(ON_GOAL),
+          fixed=True),
     Param('command_mode', 'position', "How the path is flown: 'position' (cmd_position "
           "stream), 'full_state' (cmd_full_state stream with velocity feed-forward) or "
           "'go_to' (one high-level go_to per waypoint)", read_only=True,
@@ -90,8 +103,18 @@ PARAMS = (
     Param('home_spacing', 0.4, 'Flying home: cruise height is height + home_spacing * (seat + '
           '1), m', read_only=True, low=0.3, high=1.0),
     Param('setpoint_rate', 20.0, 'Setpoint stream rate, Hz (of sim time on a simulator)',
-          low=1.0, high=200.0),
+          low=1.0, high=200.0, fixed=True),
+    SESSION_PARAM,
+    Param('referee_node', REFEREE_NODE, 'Name of the node whose /trial and /trial_result are '
+          'taken (the first publisher of each; every other one is refused)', read_only=True,
+          check=lambda v: node_names_ok([v])),
+    Param('server_node', SERVER_NODE, "Name of the node whose poses (/<drone>/pose or /tf) are "
+          'taken: the Crazyswarm2 server, or the motion-capture node', read_only=True,
+          check=lambda v: node_names_ok([v])),
 )
+#: FlightStatus phase of each Mission phase.
+_PHASE_CODE = dict(zip(PHASES, (FlightStatus.PHASE_TAKEOFF, FlightStatus.PHASE_CRUISE,
+                                FlightStatus.PHASE_LANDING, FlightStatus.PHASE_DONE)))
 
 
 class DroneNode(Node):
@@ -122,6 +145,7 @@ class DroneNode(Node):
         self.full_states = self.create_publisher(FullState, topic('cmd_full_state'),
                                                  SETPOINT_QOS)
         self.decisions = self.create_publisher(Decision, topic('decision'), LATCHED_QOS)
+        self.flight_pub = self.create_publisher(FlightStatus, topic('flight'), FLIGHT_QOS)
         self.commands = {
             'takeoff': self.create_client(Takeoff, topic('takeoff')),
             'land': self.create_client(Land, topic('land')),
@@ -129,58 +153,91 @@ class DroneNode(Node):
             'notify_setpoints_stop': self.create_client(NotifySetpointsStop,
                                                         topic('notify_setpoints_stop')),
         }
-        self.create_subscription(Trial, TRIAL_TOPIC, self.on_trial, LATCHED_QOS)
         if p['return_home'] and p['on_goal'] != 'land':
             raise AstopError('parameter return_home: needs on_goal land')
-        self.create_subscription(TrialResult, TRIAL_RESULT_TOPIC, self.on_result, RESULT_QOS)
+        self.session = p['session_id']
+        self.inputs = Inputs(self)
+        referee, server = [p['referee_node']], [p['server_node']]
+        self.inputs.add(Trial, TRIAL_TOPIC, LATCHED_QOS, self.on_trial, referee)
+        self.inputs.add(TrialResult, TRIAL_RESULT_TOPIC, RESULT_QOS, self.on_result, referee)
+        if p['pose_source'] == 'tf':
+            self.inputs.add(TFMessage, TF_TOPIC, OWN_POSE_QOS, self.on_tf, server)
+        else:
+            self.inputs.add(PoseStamped, topic('pose'), OWN_POSE_QOS, self.on_pose, server)
         self.home = self.graph.node[self.graph.agents[self.seat]]
         self.homing = False
-        if p['pose_source'] == 'tf':
-            self.create_subscription(TFMessage, TF_TOPIC, self.on_tf, OWN_POSE_QOS)
-        else:
-            self.create_subscription(PoseStamped, topic('pose'), self.on_pose, OWN_POSE_QOS)
         self.position: tuple[float, float, float] | None = None
         self.mission: Mission | None = None
         self.trial_id: int | None = None
+        self.trial_start = 0.0
+        self.other_sessions = 0
+        self.stale_poses = 0
+        self.status_due = 0.0
+        self.status_phase: str | None = None
         self.calls: collections.deque[Action] = collections.deque()
         self.call = None
         self.call_since = 0.0
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.sim_time = follow_sim_time(self)
         self.timer = self.create_timer(1.0 / p['setpoint_rate'], self.on_tick)
+        self.create_timer(0.01, self.inputs.poll, clock=self.wall)
         self.get_logger().info(
             f"drone {self.drone}, seat {self.seat}, graph '{self.graph.name}' "
             f'({self.graph.fingerprint[:12]}), {p["command_mode"]} commands, pose from '
-            f'{p["pose_source"]}, policies: {", ".join(self.policies)}')
+            f'{p["pose_source"]} (of node {p["server_node"]}), trials from node '
+            f'{p["referee_node"]}, session {self.session or "none"}, policies: '
+            f'{", ".join(self.policies)}')
+
+    def destroy_node(self) -> None:
+        """Destroy the sourced subscriptions, then the node."""
+        self.inputs.destroy()
+        super().destroy_node()
 
     def now(self) -> float:
         """Return the node's time, s (sim time when it follows /clock)."""
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ subscriptions
+    def _measured(self, stamp: Any, position: tuple[float, float, float]) -> None:  # noqa: ANN401
+        """Keep a measured position, unless it was stamped before the trial started."""
+        if self.mission is not None and not self.homing and (
+                stamp.sec + stamp.nanosec * 1e-9 < self.trial_start):
+            self.stale_poses += 1
+            return
+        self.position = position
+
     def on_pose(self, msg: PoseStamped) -> None:
         """Keep the latest measured position (world frame, m)."""
         p = msg.pose.position
-        self.position = (p.x, p.y, p.z)
+        self._measured(msg.header.stamp, (p.x, p.y, p.z))
 
     def on_tf(self, msg: TFMessage) -> None:
         """Keep this drone's own transform world -> <drone>; every other one is dropped."""
         for t in msg.transforms:
             if t.child_frame_id == self.drone and t.header.frame_id.lstrip('/') == FRAME_ID:
                 v = t.transform.translation
-                self.position = (v.x, v.y, v.z)
+                self._measured(t.header.stamp, (v.x, v.y, v.z))
 
     def on_trial(self, msg: Trial) -> None:
         """Decide and start flying when a new trial lists this drone."""
+        if msg.session_id != self.session:
+            self.other_sessions += 1
+            self.get_logger().warning(
+                f'/trial {msg.trial_id} of session {msg.session_id[:64]!r} ignored: this drone '
+                f'plays in session {self.session!r} ({self.other_sessions} ignored)',
+                throttle_duration_sec=5.0)
+            return
         if msg.trial_id == self.trial_id:
             return
         self.sim_time.check()
+        self.status_phase = None
         self.trial_id = msg.trial_id
         self.mission = None
         self.homing = False
         self.calls.clear()
         self.call = None
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.trial_start = stamp
         deadline = stamp + msg.timeout if msg.timeout > 0 else math.inf
         log = self.get_logger()
         if self.drone not in msg.drones:
@@ -211,6 +268,7 @@ class DroneNode(Node):
         decision.header.stamp = self.get_clock().now().to_msg()
         decision.header.frame_id = FRAME_ID
         decision.trial_id = msg.trial_id
+        decision.session_id = self.session
         decision.drone = self.drone
         decision.algorithm = policy.algorithm
         decision.policy_id = policy.policy_id
@@ -229,6 +287,7 @@ class DroneNode(Node):
         waypoints = [(self.graph.node[v].x, self.graph.node[v].y) for v in choice.path[1:]]
         self.mission = Mission((start.x, start.y), waypoints, config, deadline)
         self.position = None
+        self._status(force=True)
         log.info(f'trial {msg.trial_id}: {policy.algorithm} policy {policy.policy_id} picks '
                  f'location {choice.location} for seat {self.seat}, path {list(choice.path)}')
 
@@ -238,7 +297,8 @@ class DroneNode(Node):
 
         A flight still under way ends where the drone is, as at the trial's timeout.
         """
-        if msg.trial_id != self.trial_id or self.drone not in msg.drones or self.homing:
+        if (msg.session_id != self.session or msg.trial_id != self.trial_id
+                or self.drone not in msg.drones or self.homing):
             return
         if self.mission is not None and not self.mission.done:
             self.mission.end()
@@ -278,6 +338,7 @@ class DroneNode(Node):
             else:
                 self.calls.append(action)
         self._next_call()
+        self._status()
         if mission.done and not self.calls and self.call is None:
             log = self.get_logger()
             if mission.failed:
@@ -294,6 +355,27 @@ class DroneNode(Node):
             self.mission = None
             if mission.ended and self.p['return_home'] and not self.homing:
                 self._fly_home(self.trial_id)
+
+    def _status(self, force: bool = False) -> None:
+        """
+        Publish the flight status of the trial: every STATUS_PERIOD, on a change, at the end.
+
+        Nothing while flying home (the trial is over).
+        """
+        mission = self.mission
+        if mission is None or self.homing or self.trial_id is None:
+            return
+        now = self.now()
+        phase = mission.phase
+        if not force and phase == self.status_phase and now < self.status_due:
+            return
+        msg = FlightStatus(session_id=self.session, trial_id=self.trial_id,
+                           phase=_PHASE_CODE[phase])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = FRAME_ID
+        self.flight_pub.publish(msg)
+        self.status_phase = phase
+        self.status_due = now + STATUS_PERIOD
 
     def _publish(self, action: Action) -> None:
         stamp = self.get_clock().now().to_msg()

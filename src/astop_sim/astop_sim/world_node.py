@@ -22,7 +22,15 @@ It publishes, in sim time: ``/clock``; ``<name>/pose`` (geometry_msgs/PoseStampe
 bits set from the simulation); ``/poses`` (motion_capture_tracking_interfaces/NamedPoseArray,
 sensor-data QoS, the motion-capture stream, with optional noise); ``/tf`` (``world`` ->
 ``<name>``); and, as sim-only extras, drone-drone contacts on ``/contacts``, the scene on
-``/markers`` and ``/drone_markers``, and the ``/reset_world`` service.
+``/markers`` and ``/drone_markers``, what bears on a trial's validity on ``/sim_events``
+(a late client held for or given up on, the commander watchdog firing, stale or foreign
+setpoints dropped, resets), and the ``/reset_world`` service.
+
+In a session (a non-empty ``session_id``, as the cross-play runner starts it) it serves only
+the session: ``<name>/cmd_position`` and ``<name>/cmd_full_state`` are taken only from the node
+named ``<name>`` (the session's drone; :mod:`astop_policy.sources`), ``/reset_world`` only for
+the session's id, and the parameters that affect the trials (``real_time_factor``, the mocap
+noise) are read-only.
 
 Bad start-up input (a fleet that does not match the graph, an invalid fleet file, an unknown
 parameter) stops the node with one clear message (exit code 2).
@@ -36,16 +44,18 @@ import threading
 import time
 from typing import Any, Callable
 
-from astop_interfaces.msg import Contact
+from astop_interfaces.msg import Contact, FlightStatus, SimEvent
 from astop_interfaces.srv import ResetWorld
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.graph import load_graph
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARKERS_TOPIC,
-                                  drone_topic, EVENT_QOS, FRAME_ID, is_shutdown_race,
+                                  drone_topic, EVENT_QOS, FLIGHT_QOS, FRAME_ID, is_shutdown_race,
                                   LATCHED_QOS, MARKERS_TOPIC, node_main, Param,
                                   parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
                                   refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
-                                  SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC)
+                                  SESSION_PARAM, SETPOINT_QOS, SIM_EVENTS_TOPIC, STATUS_PERIOD,
+                                  STATUS_QOS, TF_QOS, TF_TOPIC)
+from astop_policy.sources import Inputs
 from astop_sim.arena import value_colour, world_setup
 from astop_sim.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
                              FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
@@ -89,11 +99,11 @@ PARAMS = (
     Param('publish_tf', True, 'Publish /tf (world -> <name>)', read_only=True),
     Param('publish_poses', True, 'Publish the motion-capture stream /poses', read_only=True),
     Param('real_time_factor', 1.0, 'Sim seconds per wall second; 0 runs as fast as possible',
-          low=0.0, high=1000.0),
+          low=0.0, high=1000.0, fixed=True),
     Param('mocap_noise', 0.0005, 'Std of the position noise of the mocap stream, m', low=0.0,
-          high=0.1),
+          high=0.1, fixed=True),
     Param('mocap_noise_rot', 0.001, 'Std of the rotation noise of the mocap stream, rad',
-          low=0.0, high=0.5),
+          low=0.0, high=0.5, fixed=True),
     Param('seed', 0, 'Seed of the mocap noise', read_only=True, low=0),
     Param('geofence_margin', 1.0, 'Geofence: the graph bounding box grown by this, m',
           read_only=True, low=0.1, high=100.0),
@@ -101,19 +111,23 @@ PARAMS = (
     Param('marker_rate', 5.0, 'Rate of /drone_markers (drones, trails), Hz of sim time; 0: off',
           low=0.0, high=100.0),
     Param('max_client_lag', 0.2, 'A robot flown by a low-level stream whose last setpoint is '
-          'older than this (s of sim time) holds the simulation until the next one arrives '
-          '(at most client_wait), so that a client slowed by the machine is not outrun by a '
-          'simulation faster than real time; 0: never wait', read_only=True, low=0.0,
-          high=10.0),
+          'older than this (s of sim time), or whose client flies a trial and sent its last '
+          'flight status (/<name>/flight) more than this after the next was due, holds the '
+          'simulation until it arrives (at most client_wait), so that a client slowed by the '
+          'machine is not outrun by a simulation faster than real time; 0: never wait',
+          read_only=True, low=0.0, high=10.0),
     Param('client_wait', 1.0, 'Longest wall time the simulation holds for one late client, s',
           read_only=True, low=0.0, high=60.0),
     Param('commander_watchdog', True, "Emulate the firmware's commander watchdog: low-level "
           'setpoints that stop without notify_setpoints_stop level the drone off after 0.5 s '
           'and cut its motors after 2 s', read_only=True),
+    SESSION_PARAM,
 )
 
 #: A pair touching again sooner than this after its last touch is the same contact, s.
 CONTACT_GAP = 0.25
+#: While holding for a late client, the setpoints are taken this often, wall s.
+HOLD_POLL = 0.001
 #: Colours of the drones' markers (cycled).
 DRONE_COLOURS = ((0.85, 0.37, 0.01), (0.11, 0.62, 0.47), (0.46, 0.44, 0.70),
                  (0.91, 0.16, 0.54), (0.40, 0.65, 0.12), (0.90, 0.67, 0.01))
@@ -220,15 +234,30 @@ class WorldNode(Node):
         self.status_pubs = [self.create_publisher(Status, drone_topic(n, 'status'), STATUS_QOS)
                             for n in self.names]
         self.contact_pub = self.create_publisher(Contact, CONTACTS_TOPIC, EVENT_QOS)
+        self.event_pub = self.create_publisher(SimEvent, SIM_EVENTS_TOPIC, EVENT_QOS)
+        self.session = p['session_id']
         self.marker_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED_QOS)
         self.drone_marker_pub = self.create_publisher(MarkerArray, DRONE_MARKERS_TOPIC,
                                                       LATCHED_QOS)
         self.drone_markers = self._drone_markers()
+        # What the robots' clients send is taken by the physics loop itself (take_setpoints);
+        # in a session, only from the robot's own client.
+        self.client_inputs = Inputs(self)
+        self.setpoint_subs = []
+        self.flight: list[tuple[float, bool] | None] = [None] * n
+        self.statuses = [0] * n
         for i, name in enumerate(self.names):
-            self.create_subscription(Position, drone_topic(name, 'cmd_position'),
-                                     lambda msg, i=i: self.on_position(i, msg), SETPOINT_QOS)
-            self.create_subscription(FullState, drone_topic(name, 'cmd_full_state'),
-                                     lambda msg, i=i: self.on_full_state(i, msg), SETPOINT_QOS)
+            clients = [name] if self.session else None
+            self.setpoint_subs.append((i, [
+                self.client_inputs.add(Position, drone_topic(name, 'cmd_position'), SETPOINT_QOS,
+                                 lambda msg, i=i: self.on_position(i, msg), clients),
+                self.client_inputs.add(FullState, drone_topic(name, 'cmd_full_state'),
+                                 SETPOINT_QOS, lambda msg, i=i: self.on_full_state(i, msg),
+                                 clients)]))
+            self.client_inputs.add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
+                             lambda msg, i=i: self.on_flight(i, msg), clients)
+        self.foreign = [0] * n
+        self.stale_reported = [0] * n
         for prefix, indices in [(name, [i]) for i, name in enumerate(self.names)] + [
                 ('all', list(range(n)))]:
             self._serve(prefix, indices)
@@ -248,9 +277,27 @@ class WorldNode(Node):
             f"{'on' if p['commander_watchdog'] else 'off'}")
 
     def destroy_node(self) -> None:
-        """Close the physics client, then destroy the node."""
+        """Close the physics client and the setpoint subscriptions, then destroy the node."""
         self.world.close()
+        self.client_inputs.destroy()
         super().destroy_node()
+
+    def _event(self, kind: int, robot: str = '', count: int = 0, held: float = 0.0) -> None:
+        """Publish a SimEvent stamped with the sim time now."""
+        msg = SimEvent(session_id=self.session, kind=kind, robot=robot, count=int(count),
+                       held=float(held))
+        msg.header.stamp = _stamp(self.world.time)
+        msg.header.frame_id = FRAME_ID
+        self.event_pub.publish(msg)
+
+    def take_setpoints(self) -> None:
+        """Take the clients' setpoints and flight statuses (physics loop); report refusals."""
+        self.client_inputs.poll()
+        for i, subs in self.setpoint_subs:
+            refused = sum(s.refused for s in subs)
+            if refused > self.foreign[i]:
+                self._event(SimEvent.FOREIGN_SETPOINTS, self.names[i], refused - self.foreign[i])
+                self.foreign[i] = refused
 
     # ------------------------------------------------------------------ parameters
     def _declare_fleet(self, robots: list) -> None:
@@ -389,6 +436,13 @@ class WorldNode(Node):
     def on_reset(self, request: ResetWorld.Request,
                  response: ResetWorld.Response) -> ResetWorld.Response:
         """Queue a reset for the physics loop and wait (bounded) until it is done."""
+        if self.session and request.session_id != self.session:
+            response.success = False
+            response.message = (f'this world serves session {self.session}, not '
+                                f'{request.session_id[:64]!r}')
+            self.get_logger().warning(f'{RESET_SERVICE}: refused a reset for session '
+                                      f'{request.session_id[:64]!r}')
+            return response
         names = list(request.drones) or self.names
         unknown = [n for n in names if n not in self.names]
         if unknown:
@@ -425,6 +479,17 @@ class WorldNode(Node):
                                       acceleration)
             self.arrived.notify_all()
 
+    def on_flight(self, index: int, msg: FlightStatus) -> None:
+        """A client's flight status: while it flies a trial, the simulation keeps pace with it."""
+        if msg.session_id != self.session:
+            return
+        with self.lock:
+            self.flight[index] = (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+                                  msg.phase == FlightStatus.PHASE_DONE)
+            self.statuses[index] += 1
+            self.waived[index] = False
+            self.arrived.notify_all()
+
     def on_position(self, index: int, msg: Position) -> None:
         """cmd_position: a position setpoint; its yaw is in degrees, as the firmware's."""
         self._setpoint(index, 'cmd_position', msg.header.stamp, (msg.x, msg.y, msg.z),
@@ -439,6 +504,7 @@ class WorldNode(Node):
     # ------------------------------------------------------------------ physics loop (main)
     def _apply_commands(self) -> None:
         world, cmd = self.world, self.commander
+        self.take_setpoints()
         with self.lock:
             for indices in self.pending_reset:
                 world.reset(indices)
@@ -446,6 +512,9 @@ class WorldNode(Node):
                     cmd.reset(i)
                     self.trails[i] = []
                     self.cutoff[i] = world.time
+                    self.flight[i] = None
+                self._event(SimEvent.RESET, '' if len(indices) == len(self.names) else
+                            ','.join(self.names[i] for i in indices), len(indices))
             if self.pending_reset:
                 self.pending_reset.clear()
                 self.reset_done.notify_all()
@@ -470,6 +539,13 @@ class WorldNode(Node):
                 log.warning(f'{self.names[i]}: setpoint stamped {stamp:.3f} s, before the '
                             f"robot's last reset or notify_setpoints_stop at "
                             f'{self.cutoff[i]:.3f} s: dropped ({self.stale[i]} so far)',
+                            throttle_duration_sec=1.0)
+                continue
+            if cmd.blocked(i):
+                # After a reset, before the next take-off: the stream of an earlier trial.
+                self.stale[i] += 1
+                log.warning(f'{self.names[i]}: setpoint after a reset, before the next '
+                            f'take-off: dropped ({self.stale[i]} so far)',
                             throttle_duration_sec=1.0)
                 continue
             self.waived[i] = False
@@ -508,15 +584,23 @@ class WorldNode(Node):
                 log.error(f'{self.names[i]}: {exc}', throttle_duration_sec=1.0)
             if out.kind == OFF and cmd.locked(i):
                 log.warning(f'{self.names[i]}: motors off ({cmd.locked(i)})')
+            if out.kind == LEVEL or (out.kind == OFF and cmd.watchdog_fired(i)):
+                self._event(SimEvent.WATCHDOG, self.names[i])
+        for i, name in enumerate(self.names):
+            if self.stale[i] > self.stale_reported[i]:
+                self._event(SimEvent.STALE_SETPOINTS, name, self.stale[i] - self.stale_reported[i])
+                self.stale_reported[i] = self.stale[i]
 
     def _wait_for_clients(self) -> float:
         """
         Hold the simulation (bounded) while a robot's client is late with what it owes.
 
         A robot flown by a low-level stream is owed its next setpoint; after
-        notify_setpoints_stop it is owed the high-level command that must follow. When one is
+        notify_setpoints_stop it is owed the high-level command that must follow; a client
+        that flies a trial owes a flight status every STATUS_PERIOD. When one is
         ``max_client_lag`` of sim time late, the simulation waits until it arrives, at most
-        ``client_wait`` of wall time; then it goes on and the robot's firmware decides.
+        ``client_wait`` of wall time; then it goes on (the robot's firmware decides), and
+        the event is published (CLIENT_LOST: the trial is invalid).
 
         :returns: the wall time held, s.
         """
@@ -525,25 +609,44 @@ class WorldNode(Node):
             return 0.0
         now = self.world.time
         late = {}
-        for i in range(len(self.names)):
-            owed = self.commander.awaiting(i, now)
-            if owed is not None and owed[1] > lag and not self.waived[i]:
-                late[i] = owed[0]
+        with self.lock:
+            for i in range(len(self.names)):
+                if self.waived[i]:
+                    continue
+                owed = self.commander.awaiting(i, now)
+                status = self.flight[i]
+                if owed is not None and owed[1] > lag:
+                    late[i] = owed[0]
+                elif status is not None and not status[1] and (
+                        now - status[0] > STATUS_PERIOD + lag):
+                    late[i] = 'flight status'
+            seen = list(self.statuses)
         if not late:
             return 0.0
 
         def arrived() -> bool:
-            # A setpoint, or any call from the robot's client (a notify, a command).
+            # A setpoint, any call from the robot's client (a notify, a command), a status.
             return not rclpy.ok() or any(
                 (what == 'setpoint' and i in self.pending_ll)
+                or (what == 'flight status' and self.statuses[i] != seen[i])
                 or any(c[2] == i for c in self.pending_calls) for i, what in late.items())
 
         start = time.monotonic()
-        with self.lock:
-            came = self.arrived.wait_for(arrived, timeout=self.p['client_wait'])
+        deadline = start + self.p['client_wait']
+        while True:
+            self.take_setpoints()  # setpoints come only when taken; calls by the executor
+            with self.lock:
+                came = arrived()
+                left = deadline - time.monotonic()
+                if came or left <= 0:
+                    break
+                self.arrived.wait(timeout=min(left, HOLD_POLL))
         held = time.monotonic() - start
         self.holds += 1
         self.held_wall += held
+        kind = SimEvent.CLIENT_LATE if came else SimEvent.CLIENT_LOST
+        for i in late:
+            self._event(kind, self.names[i], held=held)
         if not came:
             for i in late:
                 self.waived[i] = True

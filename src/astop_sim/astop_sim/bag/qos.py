@@ -6,7 +6,8 @@ The QoS of a known topic is what its publisher in this stack offers (astop_polic
 graph) and ``/drone_markers`` (drones and trails) transient local; ``/trial_result`` transient
 local with depth 100; ``/tf`` reliable with depth 1000; ``/<drone>/pose`` and
 ``/<drone>/status`` reliable with depth 10, as Crazyswarm2's server; setpoints
-(``cmd_position``, ``cmd_full_state``), contacts and ``/clock`` reliable and volatile.
+(``cmd_position``, ``cmd_full_state``), contacts, ``/sim_events``, ``/<drone>/flight`` and
+``/clock`` reliable and volatile.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ import dataclasses
 import re
 from typing import Iterable, Sequence
 
-from astop_policy.rosutil import (CONTACTS_TOPIC, DRONE_MARKERS_TOPIC, EVENT_QOS, LATCHED_QOS,
-                                  MARKERS_TOPIC, POSE_QOS, POSES_TOPIC, RESULT_QOS, ROBOT_POSE_QOS,
-                                  SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC,
-                                  TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
+from astop_policy.rosutil import (CONTACTS_TOPIC, DRONE_MARKERS_TOPIC, EVENT_QOS, FLIGHT_QOS,
+                                  LATCHED_QOS, MARKERS_TOPIC, POSE_QOS, POSES_TOPIC, RESULT_QOS,
+                                  ROBOT_POSE_QOS, SETPOINT_QOS, SIM_EVENTS_TOPIC, STATUS_QOS,
+                                  TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
@@ -49,6 +50,7 @@ TRIAL_TOPICS: dict[str, TopicSpec] = {
     MARKERS_TOPIC: TopicSpec('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
     DRONE_MARKERS_TOPIC: TopicSpec('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
     CONTACTS_TOPIC: TopicSpec('astop_interfaces/msg/Contact', EVENT_QOS),
+    SIM_EVENTS_TOPIC: TopicSpec('astop_interfaces/msg/SimEvent', EVENT_QOS),
     TF_TOPIC: TopicSpec('tf2_msgs/msg/TFMessage', TF_QOS),
 }
 #: Per-drone topics /<drone>/<name>, by name.
@@ -58,6 +60,7 @@ DRONE_TOPICS: dict[str, TopicSpec] = {
     'cmd_full_state': TopicSpec('crazyflie_interfaces/msg/FullState', SETPOINT_QOS),
     'status': TopicSpec('crazyflie_interfaces/msg/Status', STATUS_QOS),
     'decision': TopicSpec('astop_interfaces/msg/Decision', LATCHED_QOS),
+    'flight': TopicSpec('astop_interfaces/msg/FlightStatus', FLIGHT_QOS),
 }
 _DRONE_TOPIC = re.compile(r'^/([A-Za-z][A-Za-z0-9_]*)/(' + '|'.join(DRONE_TOPICS) + r')$')
 

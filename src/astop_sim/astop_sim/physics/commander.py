@@ -49,6 +49,8 @@ import numpy as np
 OFF, SETPOINT, LAND, LEVEL = 'off', 'setpoint', 'land', 'level'
 #: Group mask that addresses every robot.
 ALL_GROUPS = 0
+#: Lock reasons of the commander watchdog (setpoints stopped, or no command after a notify).
+WATCHDOG_LOCKS = ('commander watchdog', 'no high-level command followed')
 
 
 def in_group(group_mask: int, own_mask: int) -> bool:
@@ -194,6 +196,14 @@ class Commander:
     def armed(self, i: int) -> bool:
         """Return whether robot ``i`` is armed."""
         return self.robots[i].armed
+
+    def blocked(self, i: int) -> bool:
+        """Return whether robot ``i`` drops low-level setpoints (after a reset, until a command)."""
+        return self.robots[i].blocked
+
+    def watchdog_fired(self, i: int) -> bool:
+        """Return whether robot ``i`` is locked because its low-level setpoints stopped."""
+        return self.robots[i].locked.startswith(WATCHDOG_LOCKS)
 
     def in_control(self, i: int) -> str:
         """Return 'low_level', 'high_level' (flying a plan or holding) or 'idle'."""
