@@ -108,7 +108,7 @@ PARAMS = (
     Param('referee_node', REFEREE_NODE, 'Name of the node whose /trial and /trial_result are '
           'taken (the first publisher of each; every other one is refused)', read_only=True,
           check=lambda v: node_names_ok([v])),
-    Param('server_node', SERVER_NODE, "Name of the node whose poses (/<drone>/pose or /tf) are "
+    Param('server_node', SERVER_NODE, 'Name of the node whose poses (/<drone>/pose or /tf) are '
           'taken: the Crazyswarm2 server, or the motion-capture node', read_only=True,
           check=lambda v: node_names_ok([v])),
 )

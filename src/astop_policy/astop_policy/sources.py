@@ -211,7 +211,7 @@ class SourcedSubscription:
 
     @property
     def refused(self) -> int:
-        """Return how many messages were refused (untrusted publishers)."""
+        """Return the count of messages refused: from untrusted publishers."""
         return self.sources.refused
 
     def _take(self) -> tuple[bytes, bytes] | None:

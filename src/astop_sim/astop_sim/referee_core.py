@@ -258,7 +258,7 @@ class TrialScorer:
 
     def event(self, kind: str, robot: str, time: float, count: int = 1) -> None:
         """
-        Take a world event (SimEvent) at sim time ``time``.
+        Record a SimEvent of the world at sim time ``time``.
 
         :param kind: 'client_late', 'client_lost', 'watchdog', 'stale_setpoints',
             'foreign_setpoints' or 'reset'.

@@ -100,7 +100,7 @@ PARAMS = (
     Param('home_timeout', 300.0, 'Without reset: wall time to wait for the drones to be back '
           'on their start nodes before a trial, s', low=1.0, high=86400.0),
     SESSION_PARAM,
-    Param('world_node', SERVER_NODE, "Name of the node whose poses, contacts and events are "
+    Param('world_node', SERVER_NODE, 'Name of the node whose poses, contacts and events are '
           'taken (the Crazyswarm2 server; the first publisher of each topic)', read_only=True,
           check=lambda v: node_names_ok([v])),
     Param('sources', [], 'Names of the nodes every input is taken from instead (default: the '
@@ -299,7 +299,7 @@ class RefereeNode(Node):
         if msg.drone != drone:
             self.refused += 1
             self.get_logger().warning(f'{topic}: a decision naming drone {msg.drone[:40]!r} '
-                                      'refused (decisions count for their topic\'s drone)',
+                                      "refused (decisions count for their topic's drone)",
                                       throttle_duration_sec=5.0)
             return
         if self.scorer is not None and self.trial is not None and (

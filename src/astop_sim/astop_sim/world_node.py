@@ -248,14 +248,14 @@ class WorldNode(Node):
         self.statuses = [0] * n
         for i, name in enumerate(self.names):
             clients = [name] if self.session else None
+            add = self.client_inputs.add
             self.setpoint_subs.append((i, [
-                self.client_inputs.add(Position, drone_topic(name, 'cmd_position'), SETPOINT_QOS,
-                                 lambda msg, i=i: self.on_position(i, msg), clients),
-                self.client_inputs.add(FullState, drone_topic(name, 'cmd_full_state'),
-                                 SETPOINT_QOS, lambda msg, i=i: self.on_full_state(i, msg),
-                                 clients)]))
-            self.client_inputs.add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
-                             lambda msg, i=i: self.on_flight(i, msg), clients)
+                add(Position, drone_topic(name, 'cmd_position'), SETPOINT_QOS,
+                    lambda msg, i=i: self.on_position(i, msg), clients),
+                add(FullState, drone_topic(name, 'cmd_full_state'), SETPOINT_QOS,
+                    lambda msg, i=i: self.on_full_state(i, msg), clients)]))
+            add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
+                lambda msg, i=i: self.on_flight(i, msg), clients)
         self.foreign = [0] * n
         self.stale_reported = [0] * n
         for prefix, indices in [(name, [i]) for i, name in enumerate(self.names)] + [
@@ -481,7 +481,7 @@ class WorldNode(Node):
             self.arrived.notify_all()
 
     def on_flight(self, index: int, msg: FlightStatus) -> None:
-        """A client's flight status: while it flies a trial, the simulation keeps pace with it."""
+        """Take a client's flight status: while it flies a trial, the simulation keeps pace."""
         if msg.session_id != self.session:
             return
         with self.lock:

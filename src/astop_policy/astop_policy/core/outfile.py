@@ -1,6 +1,7 @@
 """
-Output files that are never overwritten, never followed through a symlink, and appended to
-only when they are a results file of the same session.
+Output files: never overwritten, never written through a symlink.
+
+A results file is appended to only by the session that wrote it.
 
 Every output file of a session (its results, logs, schedule, fleet files) is created with
 ``O_CREAT | O_EXCL | O_NOFOLLOW``: an existing file, or a symlink planted where it goes, is an

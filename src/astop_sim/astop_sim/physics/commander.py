@@ -198,7 +198,7 @@ class Commander:
         return self.robots[i].armed
 
     def blocked(self, i: int) -> bool:
-        """Return whether robot ``i`` drops low-level setpoints (after a reset, until a command)."""
+        """Whether robot ``i`` drops low-level setpoints (after a reset, until a command)."""
         return self.robots[i].blocked
 
     def watchdog_fired(self, i: int) -> bool:
