@@ -303,6 +303,10 @@ BENCHMARKS: dict[str, Benchmark] = {
     'trials': Benchmark('cross-play trials per minute, two drones on fig3 (ROS)',
                         lambda parser: _ros('configure_trials')(parser),
                         lambda args: _ros('run_trials')(args)),
+    'soak': Benchmark('fig3 and fig5 cross-play beside CPU hogs: wrongly scored and invalid '
+                      'trials, RSS growth (ROS)',
+                      lambda parser: _ros('configure_soak')(parser),
+                      lambda args: _ros('run_soak')(args)),
     'bag': Benchmark('rosbag2 recording rate without loss, and replay rate (ROS)',
                      lambda parser: _bag('configure')(parser),
                      lambda args: _bag('run')(args)),

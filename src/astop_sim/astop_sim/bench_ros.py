@@ -13,6 +13,11 @@ share of the expected /poses frames that arrived.
 
 ``bench trials`` runs the cross-play runner on the two-drone fig3 graph and reports trials per
 minute of wall time (world, two drone processes and the referee on this machine).
+
+``bench soak`` runs fig3 and fig5 cross-play (500 trials by default) beside CPU hogs, and
+optionally random SIGSTOP pauses of the nodes, records every session, re-scores every trial
+from its bag (:mod:`astop_sim.bag.check`) and prints the wrongly scored and invalid trials and
+each process's RSS growth.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import math
 import os
 import pathlib
 import statistics
+import sys
 import tempfile
 import threading
 import time
@@ -213,3 +219,84 @@ def run_trials(args: argparse.Namespace) -> int:
                   f'(including start-up) = {60 * len(rows) / wall:.1f} trials/min; mean trial '
                   f'{sim / len(rows):.1f} s of sim time', flush=True)
     return 0
+
+
+def configure_soak(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bench soak``."""
+    parser.add_argument('--trials', type=int, default=500,
+                        help='trials in all, shared by fig3 (3 pairings) and fig5 (4 pairings) '
+                        'in proportion (default: 500)')
+    parser.add_argument('--rtf', type=float, default=10.0,
+                        help='world real-time factor (default: 10)')
+    parser.add_argument('--hogs', type=int, default=2, help='CPU hog processes (default: 2)')
+    parser.add_argument('--pause', type=float, default=0.0,
+                        help='longest random SIGSTOP of a node, wall s; 0: no pauses, only the '
+                        'hogs (default: 0)')
+    parser.add_argument('--seed', type=int, default=0, help='seed of the teams and pauses')
+    parser.add_argument('--out', default='',
+                        help='output folder, new or empty (default: a temporary one, removed)')
+
+
+def run_soak(args: argparse.Namespace) -> int:
+    """
+    Run ``bench soak``: cross-play of fig3 and fig5 beside CPU hogs, every trial re-scored.
+
+    Prints, per graph and in all: trials, invalid trials (with their reasons, counted by code),
+    wrongly scored valid trials (their referee score differs from the bag's, by
+    :mod:`astop_sim.bag.check`), and each process's RSS growth from the first result to the
+    last.
+    """
+    import domain_coordinator
+    from astop_sim.bench import machine_info
+    from astop_sim.crossplay import CrossplayConfig, PAIRINGS, run_session, SessionStats
+
+    if args.trials < 7:
+        print('bench soak: --trials must be at least 7 (one per pairing)', file=sys.stderr)
+        return 2
+    per_pairing = max(1, args.trials // 7)
+    print(f'machine: {machine_info()}')
+    print(f'soak: {7 * per_pairing} trials ({per_pairing} per pairing; fig3 3 pairings, fig5 '
+          f'4) at real-time factor {args.rtf:g}, beside {args.hogs} CPU hog(s), pauses up to '
+          f'{args.pause:g} s; every trial recorded and re-scored from its bag', flush=True)
+    totals = {'trials': 0, 'invalid': 0, 'wrong': 0}
+    growth: dict[str, int] = {}
+    reasons: dict[str, int] = {}
+    with tempfile.TemporaryDirectory() as tmp, domain_coordinator.domain_id() as domain:
+        out = args.out or f'{tmp}/soak'
+        for graph in ('fig3', 'fig5'):
+            config = CrossplayConfig(graphs=(graph,), trials=per_pairing,
+                                     real_time_factor=args.rtf,
+                                     out=out, domain_id=domain, seed=args.seed, stress=True,
+                                     stress_hogs=args.hogs, stress_pause=args.pause,
+                                     record='session').validate()
+            stats = SessionStats()
+            start = time.monotonic()
+            rows = run_session(graph, config, log=lambda s: None, stats=stats)
+            wall = time.monotonic() - start
+            invalid = [r for r in rows if not r.get('valid', True)]
+            for r in invalid:
+                for reason in r.get('invalid_reasons', []):
+                    code = reason.split(':', 1)[0]
+                    reasons[code] = reasons.get(code, 0) + 1
+            wrong = [c for c in stats.checks if c.wrong]
+            totals['trials'] += len(rows)
+            totals['invalid'] += len(invalid)
+            totals['wrong'] += len(wrong)
+            print(f'  {graph} ({len(PAIRINGS[graph])} pairings): {len(rows)} trials in '
+                  f'{wall:.0f} s wall, {len(invalid)} invalid, {len(wrong)} wrongly scored of '
+                  f'{len(rows) - len(invalid)} valid (re-scored from the bag); {stats.pauses}',
+                  flush=True)
+            for c in wrong[:10]:
+                print(f'    wrongly scored trial {c.trial_id}: ' + '; '.join(c.problems)[:300])
+            for name, (first, last) in sorted(stats.rss_kib.items()):
+                key = f'{graph}/{name}'
+                growth[key] = last - first
+                print(f'    RSS {key}: {first / 1024:.1f} MiB after the first result, '
+                      f'{last / 1024:.1f} MiB at the last: {(last - first) / 1024:+.2f} MiB')
+    print(f'soak: {totals["trials"]} trials, {totals["wrong"]} wrongly scored, '
+          f'{totals["invalid"]} invalid (excluded; by cause: '
+          + (', '.join(f'{k} {v}' for k, v in sorted(reasons.items())) or 'none') + '), '
+          f'largest RSS growth {max(growth.values(), default=0) / 1024:+.2f} MiB '
+          f'({max(growth, key=growth.get) if growth else "-"}); bar: 0 wrongly scored, RSS '
+          'growth <= 5 MiB per process')
+    return 1 if totals['wrong'] else 0

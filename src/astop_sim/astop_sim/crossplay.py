@@ -28,6 +28,18 @@ overwritten. SIGINT, SIGTERM and SIGHUP stop every started process in order (exi
 the kernel and a watchdog SIGKILLs what is left (:mod:`astop_sim.processes`). A session that
 does not finish keeps the results it has and names the command that recovers an unfinished
 bag.
+
+Every session gets a random session id (``session_id`` of every node it starts): its nodes
+ignore the trials, decisions and results of any other session on the domain, take their inputs
+only from the session's own nodes, and keep the parameters that affect scoring read-only
+(docs/security.md). A trial the referee flags *invalid* (a participant stopped responding, the
+simulation stalled: docs/referee.md) is left out of the tables and counted beside them; the
+runner then exits with code 3 (:data:`EXIT_INVALID`).
+
+``--stress`` runs the trials beside CPU hogs and random SIGSTOP/SIGCONT pauses of the session's
+nodes (:mod:`astop_sim.stress`), records the session, and re-scores every valid trial from the
+bag, independently of the referee (:mod:`astop_sim.bag.check`); a trial scored otherwise is
+reported as wrongly scored (exit code 1).
 """
 
 from __future__ import annotations
@@ -40,6 +52,7 @@ import json
 import math
 import os
 import pathlib
+import secrets
 import sys
 import time
 from typing import Sequence
@@ -47,6 +60,7 @@ from typing import Sequence
 from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, float_arg,
                                       int_arg, run_command)
 from astop_policy.core.graph import Graph, load_graph
+from astop_policy.core.outfile import write_new
 from astop_policy.flight import COMMAND_MODES
 from astop_sim.fleet import dump_fleet, fleet_for_graph, params_file, seats_of, SERVER_NODE
 from astop_sim.processes import (executable, interrupt_on_signals, Interrupted, ProcessGroup,
@@ -68,6 +82,15 @@ PAPER = {('SP', 'SP'): 0.52, ('SP', 'ASTOP'): 0.92, ('ASTOP', 'ASTOP'): 0.84,
          ('SP', 'ASTOP', 'ASTOP'): 0.746}
 #: Where the output folders of runs without --out go, one per run.
 DEFAULT_OUT_ROOT = 'out/crossplay'
+#: Exit code of a run in which some trial was invalid (reported, left out of the tables).
+EXIT_INVALID = 3
+#: Exit code of a stress run in which some valid trial was scored otherwise than its bag says.
+EXIT_WRONG = 1
+
+
+def new_session_id() -> str:
+    """Return a random session id (16 hex digits, 64 random bits)."""
+    return secrets.token_hex(8)
 
 
 @dataclasses.dataclass
@@ -107,6 +130,16 @@ class CrossplayConfig:
     pose on pybullet, tf on crazyswarm2, whose simulator publishes only TF)."""
     server_timeout: float = 30.0
     """crazyswarm2 backend: wall time to wait for the server, s."""
+    session_id: str = ''
+    """Session id of every node started ('': a new random one per graph session)."""
+    stress: bool = False
+    """Run beside CPU hogs and random SIGSTOP/SIGCONT pauses of the nodes, record the session
+    and re-check every valid trial's score from the bag (pybullet backend only)."""
+    stress_hogs: int = 2
+    """--stress: number of CPU hog processes."""
+    stress_pause: float = 2.0
+    """--stress: longest pause of a node, wall s (pauses are drawn uniformly up to it, about
+    one every 2 * stress_pause wall seconds)."""
 
     def validate(self) -> 'CrossplayConfig':
         """
@@ -139,6 +172,12 @@ class CrossplayConfig:
                               f'{self.command_mode!r}')
         if self.pose_source not in ('', 'pose', 'tf'):
             raise ConfigError(f"pose_source must be 'pose' or 'tf', got {self.pose_source!r}")
+        if self.stress and self.backend != 'pybullet':
+            raise ConfigError('stress runs only on the pybullet backend (it pauses the world)')
+        if not 0 <= self.stress_hogs <= 16:
+            raise ConfigError(f'stress_hogs must be in 0..16, got {self.stress_hogs}')
+        if not 0 <= self.stress_pause <= 30:
+            raise ConfigError(f'stress_pause must be in [0, 30] s, got {self.stress_pause}')
         return self
 
     @property
@@ -274,7 +313,8 @@ class SessionProcess:
 def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
                       files: list[set[pathlib.Path]], sim_time: bool, out: pathlib.Path,
                       schedule_file: pathlib.Path, results_file: pathlib.Path,
-                      bag_path: str = '', graph_arg: str = '') -> list[SessionProcess]:
+                      bag_path: str = '', graph_arg: str = '',
+                      session_id: str = '') -> list[SessionProcess]:
     """
     Return the processes of one session, in start order (the referee last).
 
@@ -289,23 +329,27 @@ def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
     :param out: the session's folder.
     :param bag_path: the recording's bag path ('' for none; with '{trial_id}' per trial).
     :param graph_arg: the graph parameter of the nodes (default: the graph's name).
+    :param session_id: the session id of the world, the drones and the referee ('': none).
     """
     graph_arg = graph_arg or graph.name
     command_mode, pose_source = config.modes
     pybullet = config.backend == 'pybullet'
     sim = {'use_sim_time': sim_time}
+    session = {'session_id': session_id} if session_id else {}
     plan = []
     if pybullet:
         fleet = fleet_for_graph(graph, drones)
-        (out / 'crazyflies.yaml').write_text(dump_fleet(fleet))
+        write_new(out / 'crazyflies.yaml', dump_fleet(fleet), ConfigError)
         params = out / 'crazyflie_server.params.yaml'
-        params.write_text(params_file(fleet, extra={
-            'graph': graph_arg, 'real_time_factor': float(config.real_time_factor)}))
+        write_new(params, params_file(fleet, extra=dict(
+            session, graph=graph_arg, real_time_factor=float(config.real_time_factor))),
+            ConfigError)
         plan.append(SessionProcess('world', 'astop_sim', 'world', {},
                                    params_files=[str(params)]))
     for seat, drone in enumerate(drones):
         plan.append(SessionProcess(drone, 'astop_policy', 'drone', dict(
-            sim, drone=drone, seat=seat, command_mode=command_mode, pose_source=pose_source,
+            sim, **session, drone=drone, seat=seat, command_mode=command_mode,
+            pose_source=pose_source,
             return_home=not pybullet, policy_files=[str(p) for p in sorted(files[seat])]),
             {'__node': drone}))
     if bag_path:
@@ -313,22 +357,55 @@ def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
             sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
             split_by_trial='{trial_id}' in bag_path, storage=config.storage, drones=drones)))
     plan.append(SessionProcess('referee', 'astop_sim', 'referee', dict(
-        sim, graph=graph_arg, drones=drones,
+        sim, **session, graph=graph_arg, drones=drones,
         schedule_file=str(schedule_file), results_file=str(results_file),
         trial_timeout=float(config.trial_timeout), bag_path=bag_path, reset=pybullet,
         pose_source='poses' if config.pose_source == 'pose' else 'tf')))
     return plan
 
 
-def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dict]:  # noqa: ANN001
+@dataclasses.dataclass
+class SessionStats:
+    """What a session measured beside its results (stress and soak figures)."""
+
+    session_id: str = ''
+    """The session's id."""
+    rss_kib: dict[str, tuple[int, int]] = dataclasses.field(default_factory=dict)
+    """Per process: resident set size after the first result and at the last one, KiB."""
+    pauses: str = ''
+    """--stress: the pauses made (one line)."""
+    checks: list = dataclasses.field(default_factory=list)
+    """--stress: each trial re-scored from the bag (astop_sim.bag.check.TrialCheck)."""
+
+
+def _sample_rss(group: ProcessGroup, into: dict[str, tuple[int, int]], first: bool) -> None:
+    from astop_sim.stress import rss_kib
+
+    for name, proc in group.procs.items():
+        if name.startswith('hog') or proc.poll() is not None:
+            continue
+        rss = rss_kib(proc.pid)
+        if rss is None:
+            continue
+        if first or name not in into:
+            into[name] = (rss, rss)
+        else:
+            into[name] = (into[name][0], rss)
+
+
+def run_session(graph_name: str, config: CrossplayConfig, log=print,  # noqa: ANN001
+                stats: SessionStats | None = None) -> list[dict]:
     """
     Run every trial of one graph; return the referee's result rows.
 
     Everything goes to a new folder ``<config.out>/<graph_name>`` (``config.out`` '': in a new
     :func:`make_output_dir`).
 
+    :param stats: filled with the session id, the processes' memory and, with
+        ``config.stress``, the pauses and the bag's re-scoring of every trial.
     :raises ConfigError: when that folder exists (nothing is ever overwritten).
     """
+    stats = SessionStats() if stats is None else stats
     graph = load_graph(graph_name)
     n = graph.n_agents
     out = (pathlib.Path(config.out) if config.out else make_output_dir('')) / graph_name
@@ -344,8 +421,9 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
     rng = np.random.default_rng([config.seed, n])
     schedule, files = make_schedule(graph_name, config, drones, rng)
     schedule_file = out / 'schedule.yaml'
-    schedule_file.write_text(yaml.safe_dump(
-        [{k: e[k] for k in ('drones', 'seats', 'policy_ids')} for e in schedule]))
+    write_new(schedule_file, yaml.safe_dump(
+        [{k: e[k] for k in ('drones', 'seats', 'policy_ids')} for e in schedule]), ConfigError)
+    stats.session_id = config.session_id or new_session_id()
     results_file = out / 'results.jsonl'
     pybullet = config.backend == 'pybullet'
     timeout_wall = 60.0 + len(schedule) * (config.trial_timeout + 10.0) * (
@@ -353,12 +431,17 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
         else max(1.0, 1.0 / config.real_time_factor))
     if not pybullet:
         timeout_wall += len(schedule) * 120.0  # flying back home between trials
+    if config.stress:  # pauses slow the trials down; the bag is what they are checked on
+        timeout_wall *= 3.0
+        if config.record == 'none':
+            config = dataclasses.replace(config, record='session')
     bag_path = ''
     if config.record != 'none':
         bag_path = str(out / ('bags/trial_{trial_id}' if config.record == 'trial'
                               else 'bags/session'))
     plan = session_processes(graph, config, drones, files, sim_time, out, schedule_file,
-                             results_file, bag_path, graph_name)
+                             results_file, bag_path, graph_name, stats.session_id)
+    pauser = None
     with ProcessGroup(out / 'logs', env) as group:
         for proc in plan:
             argv = [executable(proc.package, proc.executable)]
@@ -372,26 +455,46 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
                 if recorder.poll() is not None:
                     raise AstopError(f'recorder exited with code {recorder.returncode}: '
                                      + group.log('recorder')[-2000:].strip())
+        if config.stress:
+            from astop_sim.stress import hog_argv, Pauser
+
+            for k in range(config.stress_hogs):
+                group.start(f'hog{k}', hog_argv())
+            # The recorder is not paused: a paused recorder loses no message (reliable
+            # topics queue), but the bag is the referee's judge here.
+            pauser = Pauser(group.signal, [p.name for p in plan if p.name != 'recorder'],
+                            np.random.default_rng([config.seed, n, 7]),
+                            config.stress_pause).start()
         start = time.monotonic()
         last = 0
-        while True:
-            code = group.wait('referee', 1.0)
-            rows = _read_rows(results_file)
-            for row in rows[last:]:
-                log(f'  trial {row["trial_id"] + 1}/{len(schedule)}: '
-                    f'{"/".join(schedule[row["trial_id"]]["arrangement"])} reached '
-                    f'{row["reached_locations"]} -> {row["normalized_reward"]:.3f}')
-            last = len(rows)
-            if code is not None:
-                break
-            for name, proc in group.procs.items():
-                if name != 'referee' and proc.poll() is not None:
-                    raise AstopError(f'{name} exited with code {proc.returncode} during the '
-                                     f'session; its log: {group.log_dir / (name + ".log")}:\n'
-                                     + group.log(name)[-2000:])
-            if time.monotonic() - start > timeout_wall:
-                raise AstopError(f'the session of {graph_name} did not finish within '
-                                 f'{timeout_wall:.0f} s; logs in {group.log_dir}')
+        try:
+            while True:
+                code = group.wait('referee', 1.0)
+                rows = _read_rows(results_file)
+                for row in rows[last:]:
+                    _sample_rss(group, stats.rss_kib, first=row is rows[0])
+                    validity = '' if row.get('valid', True) else (
+                        ' INVALID: ' + '; '.join(row.get('invalid_reasons', []))[:300])
+                    log(f'  trial {row["trial_id"] + 1}/{len(schedule)}: '
+                        f'{"/".join(schedule[row["trial_id"]]["arrangement"])} reached '
+                        f'{row["reached_locations"]} -> {row["normalized_reward"]:.3f}'
+                        + validity)
+                last = len(rows)
+                if code is not None:
+                    break
+                for name, proc in group.procs.items():
+                    if name != 'referee' and proc.poll() is not None:
+                        raise AstopError(f'{name} exited with code {proc.returncode} during '
+                                         f'the session; its log: '
+                                         f'{group.log_dir / (name + ".log")}:\n'
+                                         + group.log(name)[-2000:])
+                if time.monotonic() - start > timeout_wall:
+                    raise AstopError(f'the session of {graph_name} did not finish within '
+                                     f'{timeout_wall:.0f} s; logs in {group.log_dir}')
+        finally:
+            if pauser is not None:
+                pauser.stop()
+                stats.pauses = pauser.summary()
         if code != 0:
             raise AstopError(f'referee exited with code {code}; its log:\n'
                              + group.log('referee')[-2000:])
@@ -399,6 +502,10 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print) -> list[dic
     for row, entry in zip(rows, schedule):
         row['pairing'] = entry['pairing']
         row['arrangement'] = entry['arrangement']
+    if config.stress:
+        from astop_sim.bag.check import check_bag
+
+        stats.checks = check_bag(bag_path)
     return rows
 
 
@@ -450,16 +557,27 @@ def _say(line: str) -> None:
 
 
 def table(graph_name: str, rows: list[dict], trials: int) -> str:
-    """Return the pairing table of one graph (Table 2 or 3), computed in simulation."""
+    """
+    Return the pairing table of one graph (Table 2 or 3), computed in simulation.
+
+    Invalid trials (``valid`` false) are left out of the means and counted in their own
+    column, with a line per trial saying why.
+    """
     n = len(rows[0]['drones']) if rows else 0
+    invalid = [r for r in rows if not r.get('valid', True)]
     lines = [f'{graph_name}: {n} drones, simulated cross-play; reward normalised (1.0 = best '
-             f'joint action), mean +- SE over {trials} trials per pairing; every trial seats '
-             'policies of pairwise different seeds',
+             f'joint action), mean +- SE over the valid ones of {trials} trials per pairing; '
+             'every trial seats policies of pairwise different seeds',
              f'  {"pairing":<24} {"sim reward":>15} {"game reward":>12} {"paper":>6} '
-             f'{"collisions":>10} {"trials":>6}']
+             f'{"collisions":>10} {"trials":>6} {"invalid":>7}']
     for pairing in PAIRINGS[graph_name]:
-        sel = [r for r in rows if tuple(r['pairing']) == pairing]
+        every = [r for r in rows if tuple(r['pairing']) == pairing]
+        sel = [r for r in every if r.get('valid', True)]
+        if not every:
+            continue
         if not sel:
+            lines.append(f'  {"(" + ", ".join(pairing) + ")":<24} {"-":>15} {"-":>12} '
+                         f'{PAPER.get(pairing) or "-":>6} {"-":>10} {0:>6} {len(every):>7}')
             continue
         sim = np.array([r['normalized_reward'] for r in sel])
         game = np.array([r['game_reward_of_decisions'] if r['game_reward_of_decisions']
@@ -468,7 +586,16 @@ def table(graph_name: str, rows: list[dict], trials: int) -> str:
         paper = PAPER.get(pairing)
         lines.append(f'  {"(" + ", ".join(pairing) + ")":<24} {sim.mean():>7.3f} +- {sem:.3f} '
                      f'{np.nanmean(game):>12.3f} {paper if paper else "-":>6} '
-                     f'{sum(r["collision_count"] for r in sel):>10} {len(sel):>6}')
+                     f'{sum(r["collision_count"] for r in sel):>10} {len(sel):>6} '
+                     f'{len(every) - len(sel):>7}')
+    if invalid:
+        lines.append(f'  {len(invalid)} invalid trial(s) of {len(rows)}, left out of the table '
+                     '(a participant stopped responding or the simulation stalled):')
+        for r in invalid[:20]:
+            lines.append(f'    trial {r["trial_id"]}: '
+                         + '; '.join(r.get('invalid_reasons', []))[:300])
+        if len(invalid) > 20:
+            lines.append(f'    ... and {len(invalid) - 20} more (see results.jsonl)')
     return '\n'.join(lines)
 
 
@@ -505,6 +632,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--pose-source', choices=['pose', 'tf'], default='',
                         help='where drones and referee read poses (default: pose on pybullet, '
                         'tf on crazyswarm2)')
+    parser.add_argument('--stress', action='store_true',
+                        help='run beside CPU hogs and random SIGSTOP/SIGCONT pauses of the '
+                        'nodes, record the session and re-score every valid trial from its '
+                        'bag (pybullet only)')
+    parser.add_argument('--stress-hogs', type=int_arg(), default=CrossplayConfig.stress_hogs,
+                        help='--stress: CPU hog processes (default: %(default)s)')
+    parser.add_argument('--stress-pause', type=float_arg, default=CrossplayConfig.stress_pause,
+                        help='--stress: longest pause of a node, wall s; 0: no pauses '
+                        '(default: %(default)s)')
     return parser
 
 
@@ -516,13 +652,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                              trials=trials, policies=args.policies, seed=args.seed,
                              real_time_factor=args.rtf, out=args.out, domain_id=args.domain_id,
                              record=args.record, storage=args.storage, backend=args.backend,
-                             command_mode=args.command_mode, pose_source=args.pose_source)
+                             command_mode=args.command_mode, pose_source=args.pose_source,
+                             stress=args.stress, stress_hogs=args.stress_hogs,
+                             stress_pause=args.stress_pause)
 
     def session() -> int:
         config.validate()
         config.out = str(make_output_dir(config.out))
         print(f'output folder: {config.out}', flush=True)
         tables = []
+        invalid = wrong = 0
         for graph_name in config.graphs:
             where = (f'PyBullet world at real-time factor {config.real_time_factor:g}'
                      if config.backend == 'pybullet' else 'the running Crazyswarm2 server')
@@ -530,8 +669,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f'({trials} per pairing) on {where}, {config.modes[0]} commands, poses from '
                   f'{config.modes[1]}', flush=True)
             start = time.monotonic()
+            stats = SessionStats()
             try:
-                rows = run_session(graph_name, config, lambda s: print(s, flush=True))
+                rows = run_session(graph_name, config, lambda s: print(s, flush=True), stats)
             except BaseException as exc:
                 if not isinstance(exc, ConfigError):
                     for line in what_was_kept(pathlib.Path(config.out) / graph_name):
@@ -541,11 +681,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                     return 128 + exc.signum
                 raise
             wall = time.monotonic() - start
-            tables.append(table(graph_name, rows, trials)
-                          + f'\n  {len(rows)} trials in {wall:.0f} s wall '
-                          f'({60 * len(rows) / wall:.1f} trials/min); results: '
-                          f'{pathlib.Path(config.out) / graph_name / "results.jsonl"}')
+            invalid += sum(not r.get('valid', True) for r in rows)
+            text = (table(graph_name, rows, trials)
+                    + f'\n  {len(rows)} trials in {wall:.0f} s wall '
+                    f'({60 * len(rows) / wall:.1f} trials/min), session {stats.session_id}; '
+                    f'results: {pathlib.Path(config.out) / graph_name / "results.jsonl"}')
+            if config.stress:
+                from astop_sim.bag.check import summary
+
+                wrong += sum(c.wrong for c in stats.checks)
+                text += f'\n  stress: {stats.pauses}\n  stress: {summary(stats.checks)}'
+                for c in [c for c in stats.checks if c.wrong][:20]:
+                    text += f'\n    trial {c.trial_id}: ' + '; '.join(c.problems)[:300]
+            tables.append(text)
         print('\n' + '\n\n'.join(tables))
+        if wrong:
+            _say(f'crossplay: {wrong} valid trial(s) scored otherwise than their bag says')
+            return EXIT_WRONG
+        if invalid:
+            _say(f'crossplay: {invalid} trial(s) invalid (left out of the tables; see why '
+                 f'above); exit code {EXIT_INVALID}')
+            return EXIT_INVALID
         return 0
 
     with interrupt_on_signals():  # SIGINT, SIGTERM, SIGHUP: stop every process, then exit

@@ -133,6 +133,12 @@ def result_fields(msg: Any) -> dict[str, Any]:  # noqa: ANN401
                   'raw_reward', 'normalized_reward', 'collision_count', 'contact_count',
                   'keepout_entries', 'min_separation', 'duration', 'game_reward'):
         out[field] = _plain(getattr(msg, field))
+    # Fields added with sessions and validity (a bag of an older version has none of them).
+    for field, default in (('session_id', ''), ('valid', True), ('invalid_reasons', []),
+                           ('ignored_messages', 0), ('dropped_setpoints', 0),
+                           ('refused_messages', 0)):
+        out[field] = _plain(getattr(msg, field, default))
+    out['invalid_reasons'] = list(out['invalid_reasons'])
     out['outcomes'] = [OUTCOMES[o] if 0 <= o < len(OUTCOMES) else f'unknown({o})'
                        for o in out['outcomes']]
     out['stamp'] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
