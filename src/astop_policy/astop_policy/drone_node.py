@@ -46,7 +46,7 @@ from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy, Policy
 from astop_policy.flight import Action, COMMAND_MODES, FlightConfig, Mission, ON_GOAL, PHASES
 from astop_policy.rosutil import (declare_parameters, drone_topic, FLIGHT_QOS, follow_sim_time,
-                                  FRAME_ID, LATCHED_QOS, node_main, node_names_ok,
+                                  FRAME_ID, LATCHED_QOS, LATCHED_SUB_QOS, node_main, node_names_ok,
                                   OWN_POSE_QOS, Param, REFEREE_NODE, RESULT_QOS, SERVER_NODE,
                                   SESSION_PARAM, SETPOINT_QOS, STATUS_PERIOD, TF_TOPIC,
                                   TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
@@ -158,7 +158,7 @@ class DroneNode(Node):
         self.session = p['session_id']
         self.inputs = Inputs(self)
         referee, server = [p['referee_node']], [p['server_node']]
-        self.inputs.add(Trial, TRIAL_TOPIC, LATCHED_QOS, self.on_trial, referee)
+        self.inputs.add(Trial, TRIAL_TOPIC, LATCHED_SUB_QOS, self.on_trial, referee)
         self.inputs.add(TrialResult, TRIAL_RESULT_TOPIC, RESULT_QOS, self.on_result, referee)
         if p['pose_source'] == 'tf':
             self.inputs.add(TFMessage, TF_TOPIC, OWN_POSE_QOS, self.on_tf, server)

@@ -66,6 +66,12 @@ def drone_topic(drone: str, name: str) -> str:
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
+#: Subscribing to latched announcements that are taken from one publisher only
+#: (astop_policy.sources): a deeper queue, so that a flood of another publisher's messages on
+#: the topic cannot push the one trusted message out before it is taken.
+LATCHED_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             history=HistoryPolicy.KEEP_LAST)
 #: Trial results: reliable, and the last 100 kept for late subscribers (recorders).
 RESULT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL,

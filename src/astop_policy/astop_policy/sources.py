@@ -41,6 +41,8 @@ GID_SIZE = 16
 #: rcl's return codes used here.
 RCL_RET_OK = 0
 RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
+#: The node name rmw reports for an endpoint whose participant's node names are not known yet.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: Longest wall time a message waits for its publisher to be discovered, s.
 DISCOVERY_WAIT = 2.0
 #: Most messages kept while their publishers are not discovered, per subscription.
@@ -141,8 +143,8 @@ class Sources:
         except Exception:  # noqa: BLE001 - the context is going down: nothing is trusted
             return None
         mine = [i for i in infos if bytes(i.endpoint_gid) == gid]
-        if not mine:
-            return None
+        if not mine or mine[0].node_name == UNKNOWN_NODE:
+            return None  # not discovered yet, or its node's name is not (rmw's placeholder)
         name = mine[0].node_name
         log = self.node.get_logger()
         if name not in self.nodes:
@@ -152,6 +154,8 @@ class Sources:
                         f'({", ".join(sorted(self.nodes))})')
             return False
         if name not in self.slots:
+            if any(i.node_name == UNKNOWN_NODE for i in infos):
+                return None  # one of them may be another publisher of this name
             same = [bytes(i.endpoint_gid) for i in infos if i.node_name == name]
             if len(same) > 1:
                 self.slots[name] = None

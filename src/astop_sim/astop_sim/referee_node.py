@@ -47,8 +47,9 @@ from astop_policy.core.graph import load_graph
 from astop_policy.core.outfile import open_results
 from astop_policy.core.policy import MAX_NAME_CHARS
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topic, EVENT_QOS,
-                                  FLIGHT_QOS, follow_sim_time, FRAME_ID, LATCHED_QOS, node_main,
-                                  node_names_ok, Param, POSE_SUB_QOS, POSES_TOPIC, RESET_SERVICE,
+                                  FLIGHT_QOS, follow_sim_time, FRAME_ID, LATCHED_QOS,
+                                  LATCHED_SUB_QOS, node_main, node_names_ok, Param,
+                                  POSE_SUB_QOS, POSES_TOPIC, RESET_SERVICE,
                                   RESULT_QOS, SERVER_NODE, SESSION_PARAM, SIM_EVENTS_TOPIC,
                                   TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from astop_policy.sources import Inputs
@@ -201,11 +202,11 @@ class RefereeNode(Node):
         for drone in self.drones:
             self.inputs.add(FlightStatus, drone_topic(drone, 'flight'), FLIGHT_QOS,
                             lambda msg, d=drone: self.on_flight(d, msg), sources or [drone])
-            self.inputs.add(Decision, drone_topic(drone, 'decision'), LATCHED_QOS,
+            self.inputs.add(Decision, drone_topic(drone, 'decision'), LATCHED_SUB_QOS,
                             lambda msg, d=drone: self.on_decision(d, msg), sources or [drone])
         self.inputs.add(Contact, CONTACTS_TOPIC, EVENT_QOS, self.on_contact, world)
         if p['scoring_only']:
-            self.inputs.add(Trial, TRIAL_TOPIC, LATCHED_QOS, self.on_trial, sources)
+            self.inputs.add(Trial, TRIAL_TOPIC, LATCHED_SUB_QOS, self.on_trial, sources)
         if p['pose_source'] == 'tf':
             self.pose_topic = TF_TOPIC
             self.inputs.add(TFMessage, TF_TOPIC, TF_QOS, self.on_tf, world)
