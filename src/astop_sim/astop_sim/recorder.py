@@ -3,9 +3,10 @@
 
 It subscribes, as serialized messages (no deserialise/serialise round trip), to the trial
 topics (``/clock``, ``/poses``, ``/tf``, ``/trial``, ``/trial_result``, ``/markers``,
-``/drone_markers``, ``/contacts``), the per-drone topics (``/<drone>/pose``,
+``/drone_markers``, ``/contacts``, ``/sim_events``), the per-drone topics (``/<drone>/pose``,
 ``/<drone>/status``, ``/<drone>/cmd_position``, ``/<drone>/cmd_full_state``,
-``/<drone>/decision``) of the drones given (default: every drone found in the graph) and any
+``/<drone>/decision``, ``/<drone>/flight``) of the drones given (default: every drone found
+in the graph) and any
 topic named on its command line or in the ``topics`` parameter (type discovered from the
 graph), and writes a rosbag2 bag: metadata version 9, MCAP storage (or sqlite3), each topic
 with its message definition, RIHS01 type hash and the QoS profiles its publishers offer.

@@ -70,7 +70,10 @@ def open_results(path: str | os.PathLike[str], session_id: str,
     try:
         return create_new(target, error=error)
     except error:
-        if not os.path.lexists(target) or os.path.islink(target):
+        if os.path.islink(target):
+            raise error(f'{target}: cannot open it (it is a symlink, which is never followed)'
+                        ) from None
+        if not os.path.lexists(target):
             raise
     try:
         fd = os.open(target, _APPEND)
