@@ -2,7 +2,7 @@
 No inter-agent topics (checked on the live ROS graph).
 
 A drone reads only /trial, /trial_result and its own pose, writes only its own setpoints and
-decision, and calls only its own robot's services (never all/).
+decision and its flight status, and calls only its own robot's services (never all/).
 """
 
 import time
@@ -34,7 +34,8 @@ def test_drones_never_touch_another_drones_topics(session):
     observer = rclpy.create_node('graph_observer', context=context)
     try:
         services = ('takeoff', 'land', 'go_to', 'notify_setpoints_stop')
-        expected = {d: ({f'/{d}/cmd_position', f'/{d}/cmd_full_state', f'/{d}/decision'},
+        expected = {d: ({f'/{d}/cmd_position', f'/{d}/cmd_full_state', f'/{d}/decision',
+                         f'/{d}/flight'},
                         {'/trial', '/trial_result', f'/{d}/pose'},
                         {f'/{d}/{s}' for s in services}) for d in drones}
         deadline = time.monotonic() + 60
