@@ -38,6 +38,13 @@ def _stamps(bag, topic):
     return out
 
 
+def _log_times(bag, topic):
+    """Return the log times (ns) of a topic's messages, in bag order."""
+    with open_bag(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [stamp for _, stamp, _ in read_messages(reader, str(bag), conns)]
+
+
 def _assert_no_gaps(stamps, period=0.01):
     gaps = [(a, b) for a, b in zip(stamps, stamps[1:]) if b - a > 1.5 * period]
     assert not gaps, f'{len(gaps)} gap(s) in the recorded frames, first {gaps[:3]}'
@@ -195,7 +202,9 @@ def test_per_trial_recording_splits_at_announcements(session, tmp_path):
         assert trial.trial_id == row['trial_id']
         assert info.start_ns == trial.start_ns, 'a trial bag starts at its announcement'
         counts = {t.name: t.count for t in info.topics}
-        assert counts['/markers'] == 1, 'the latched graph markers start every trial bag'
+        assert counts['/markers'] >= 1  # carried, then the world's republished copies
+        assert _log_times(path, '/markers')[0] == info.start_ns, (
+            'the latched graph markers start every trial bag')
         assert counts['/cf0/decision'] == counts['/cf1/decision'] == 1
         assert trial.result is not None, f'no /trial_result in {path}'
         assert trial.ended_by == 'result'

@@ -46,7 +46,7 @@ from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARK
                                   parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
                                   refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
                                   SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC)
-from astop_sim.arena import value_colour, world_setup
+from astop_sim.arena import DRONE_COLOURS, value_colour, world_setup
 from astop_sim.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
                              FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
 from astop_sim.physics.commander import (ALL_GROUPS, Commander, CommanderConfig, in_group,
@@ -98,6 +98,9 @@ PARAMS = (
     Param('geofence_margin', 1.0, 'Geofence: the graph bounding box grown by this, m',
           read_only=True, low=0.1, high=100.0),
     Param('geofence_height', 2.5, 'Geofence ceiling, m', read_only=True, low=0.5, high=100.0),
+    Param('scene_rate', 0.5, 'Rate at which the graph on /markers is published again, Hz of sim '
+          'time, so that a late subscriber with volatile durability (RViz by default) sees it '
+          'too; 0: only once at start-up (it is latched)', low=0.0, high=10.0),
     Param('marker_rate', 5.0, 'Rate of /drone_markers (drones, trails), Hz of sim time; 0: off',
           low=0.0, high=100.0),
     Param('max_client_lag', 0.2, 'A robot flown by a low-level stream whose last setpoint is '
@@ -114,9 +117,6 @@ PARAMS = (
 
 #: A pair touching again sooner than this after its last touch is the same contact, s.
 CONTACT_GAP = 0.25
-#: Colours of the drones' markers (cycled).
-DRONE_COLOURS = ((0.85, 0.37, 0.01), (0.11, 0.62, 0.47), (0.46, 0.44, 0.70),
-                 (0.91, 0.16, 0.54), (0.40, 0.65, 0.12), (0.90, 0.67, 0.01))
 #: Battery voltage reported in every status, V (the battery is not modelled).
 NOMINAL_BATTERY = 3.9
 #: The robot's own group mask parameter, as the real server declares it from the firmware.
@@ -636,6 +636,7 @@ class WorldNode(Node):
         """Step physics and publish frames until ROS shuts down."""
         next_frame = 0.0
         next_marker = 0.0
+        last_scene = self.world.time  # published at start-up; again every 1 / scene_rate
         next_status = 0.0
         wall0, sim0 = time.monotonic(), self.world.time
         rtf_seen = None
@@ -658,6 +659,10 @@ class WorldNode(Node):
             if rate > 0 and self.world.time >= next_marker:
                 self._publish_drone_markers()
                 next_marker = self.world.time + 1.0 / rate
+            rate = self.p['scene_rate']
+            if rate > 0 and self.world.time >= last_scene + 1.0 / rate:
+                self.marker_pub.publish(self.scene)
+                last_scene = self.world.time
             if rtf > 0:
                 ahead = (self.world.time - sim0) / rtf - (time.monotonic() - wall0)
                 if ahead > 0:
