@@ -14,6 +14,7 @@ NODES = (
     ('astop_policy', 'drone', 'astop_policy.drone_node'),
     ('astop_sim', 'referee', 'astop_sim.referee_node'),
     ('astop_sim', 'recorder', 'astop_sim.recorder'),
+    ('astop_sim', 'viz', 'astop_sim.viz.node'),
 )
 
 HEADER = """# Nodes and their parameters

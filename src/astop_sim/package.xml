@@ -19,6 +19,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- pybullet: pip package (no rosdep key); installed by ./run and the Dockerfile -->
+  <!-- foxglove-sdk: pip package (the viz node; no rosdep key); installed by ./run -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -13,10 +13,11 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')
+         + glob('config/*.rviz') + glob('config/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'pybullet'],
+    install_requires=['setuptools', 'numpy', 'pybullet', 'foxglove-sdk'],
     zip_safe=True,
     maintainer='ASTOP developers',
     maintainer_email='astop@example.com',
@@ -31,6 +32,7 @@ setup(
             'recorder = astop_sim.recorder:main',
             'replay = astop_sim.replay:main',
             'bag = astop_sim.bag.cli:main',
+            'viz = astop_sim.viz.node:main',
         ],
     },
 )

@@ -90,6 +90,10 @@ CASES = [
      '[drone]: parameter seat must be >= 0, got -1'),
     ('drone: policy file with a duplicate key', 'astop_policy', 'drone',
      p('policy_file:={d}/dup.json'), "[drone]: {d}/dup.json: duplicate key 'schema'"),
+    ('viz: port out of range', 'astop_sim', 'viz', p('port:=70000'),
+     '[viz]: parameter port must be <= 65535, got 70000'),
+    ('viz: host that is not an address', 'astop_sim', 'viz', p('host:=bad_host'),
+     "[viz]: parameter host: 'bad_host' is not an IP address or host name"),
 ]
 _STAMP = re.compile(r'^\[ERROR\] \[[0-9.]+\] ')
 
