@@ -3,9 +3,10 @@
 import pathlib
 
 from astop_policy.core.errors import ConfigError
-from astop_sim.crossplay import (arrangements, CrossplayConfig, DEFAULT_OUT_ROOT, main,
-                                 make_output_dir, make_schedule, run_session, table,
-                                 what_was_kept)
+from astop_policy.core.graph import load_graph
+from astop_sim.crossplay import (arrangements, build_parser, CrossplayConfig, DEFAULT_OUT_ROOT,
+                                 main, make_output_dir, make_schedule, run_session,
+                                 session_processes, table, what_was_kept)
 import numpy as np
 import pytest
 
@@ -90,3 +91,16 @@ def test_an_unfinished_session_names_its_results_and_the_bag_to_reindex(tmp_path
         f'kept 2 trial result(s) in {tmp_path / "results.jsonl"}',
         f'the bag {killed} was not finished (its recorder was killed); recover it with: '
         f'ros2 bag reindex {killed}']
+
+
+def test_viz_starts_the_live_view_before_the_referee(tmp_path):
+    graph = load_graph('fig3')
+    plans = [session_processes(graph, CrossplayConfig(viz=viz), ['cf0', 'cf1'], [set(), set()],
+                               True, tmp_path, tmp_path / 's.yaml', tmp_path / 'r.jsonl')
+             for viz in (False, True)]
+    assert [p.name for p in plans[0]] == ['world', 'cf0', 'cf1', 'referee']
+    assert [p.name for p in plans[1]] == ['world', 'cf0', 'cf1', 'viz', 'referee']
+    viz = plans[1][3]
+    assert (viz.package, viz.executable) == ('astop_sim', 'viz')
+    assert viz.params == {'graph': 'fig3', 'drones': ['cf0', 'cf1']}
+    assert build_parser().parse_args(['--viz']).viz and not build_parser().parse_args([]).viz

@@ -107,6 +107,9 @@ class CrossplayConfig:
     pose on pybullet, tf on crazyswarm2, whose simulator publishes only TF)."""
     server_timeout: float = 30.0
     """crazyswarm2 backend: wall time to wait for the server, s."""
+    viz: bool = False
+    """Start the live view with each session (``ros2 run astop_sim viz``: Foxglove WebSocket on
+    ws://127.0.0.1:8765, docs/viz.md)."""
 
     def validate(self) -> 'CrossplayConfig':
         """
@@ -312,6 +315,9 @@ def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
         plan.append(SessionProcess('recorder', 'astop_sim', 'recorder', dict(
             sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
             split_by_trial='{trial_id}' in bag_path, storage=config.storage, drones=drones)))
+    if config.viz:
+        plan.append(SessionProcess('viz', 'astop_sim', 'viz', {'graph': graph_arg,
+                                                               'drones': drones}))
     plan.append(SessionProcess('referee', 'astop_sim', 'referee', dict(
         sim, graph=graph_arg, drones=drones,
         schedule_file=str(schedule_file), results_file=str(results_file),
@@ -505,6 +511,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--pose-source', choices=['pose', 'tf'], default='',
                         help='where drones and referee read poses (default: pose on pybullet, '
                         'tf on crazyswarm2)')
+    parser.add_argument('--viz', action='store_true',
+                        help='serve the live view to Foxglove on ws://127.0.0.1:8765 '
+                        '(ros2 run astop_sim viz; see docs/viz.md)')
     return parser
 
 
@@ -516,7 +525,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                              trials=trials, policies=args.policies, seed=args.seed,
                              real_time_factor=args.rtf, out=args.out, domain_id=args.domain_id,
                              record=args.record, storage=args.storage, backend=args.backend,
-                             command_mode=args.command_mode, pose_source=args.pose_source)
+                             command_mode=args.command_mode, pose_source=args.pose_source,
+                             viz=args.viz)
 
     def session() -> int:
         config.validate()
