@@ -143,6 +143,9 @@ astop_build() {
       if [ -d "$WS/build/$pkg" ] && [ "$files" != "$(cat "$WS/build/$pkg/.astop-interfaces" 2>/dev/null)" ]; then
         rm -rf "$WS/build/$pkg" "$WS/install/$pkg"; fi
     done
+    # --symlink-install leaves links to source files that were removed since; colcon fails on
+    # them ("File exists") before the build could drop them below: drop them first too.
+    for out in "$WS/install" "$WS/build"; do [ ! -d "$out" ] || find "$out" -xtype l -delete; done
     # The venv's Python runs colcon, so console scripts get the venv's shebang (with a native
     # ROS, /usr/bin/colcon would give them /usr/bin/python3, which cannot see the venv).
     "$VENV/bin/python" -m colcon build --symlink-install --base-paths "$ROOT/src" \
