@@ -175,9 +175,9 @@ def test_viz_refuses_a_port_that_is_taken(session):
             'port: Address already in use (os error 98)') in log, log
 
 
-def test_a_late_subscriber_with_volatile_durability_gets_the_graph(session):
-    """A late volatile subscriber (RViz's MarkerArray default) gets the republished graph."""
-    session.world('fig3')
+def _late_volatile_markers(session, window: float, **world_params) -> list:
+    """Start the world; a second later subscribe to /markers volatile; return what came."""
+    session.world('fig3', **world_params)
     wait_for(lambda: 'crazyflie_server (PyBullet)' in session.group.log('world'), 60,
              'the world to start')
     time.sleep(1.0)  # the start-up copy is long out; a volatile subscriber never gets it
@@ -191,11 +191,24 @@ def test_a_late_subscriber_with_volatile_durability_gets_the_graph(session):
             durability=DurabilityPolicy.VOLATILE))
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + window
         while not got and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
-        assert got, 'no /markers within 30 s for a volatile subscriber'
-        assert {m.ns for m in got[0].markers} == {'edges', 'locations', 'starts', 'labels'}
+        return got
     finally:
         node.destroy_node()
         context.try_shutdown()
+
+
+def test_a_late_subscriber_with_volatile_durability_gets_the_graph(session):
+    """A late volatile subscriber (RViz's MarkerArray default) gets the republished graph."""
+    got = _late_volatile_markers(session, 30.0)
+    assert got, 'no /markers within 30 s for a volatile subscriber'
+    assert {m.ns for m in got[0].markers} == {'edges', 'locations', 'starts', 'labels'}
+
+
+def test_without_republishing_a_late_volatile_subscriber_gets_no_graph(session):
+    """The control: with scene_rate 0 the graph is only latched, so volatile misses it."""
+    # 5 s of wall time at real-time factor 10: 25 periods of the default 0.5 Hz of sim time.
+    got = _late_volatile_markers(session, 5.0, scene_rate=0.0)
+    assert got == [], 'a volatile subscriber got /markers that was published only at start-up'
