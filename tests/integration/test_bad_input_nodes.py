@@ -94,6 +94,8 @@ CASES = [
      '[viz]: parameter port must be <= 65535, got 70000'),
     ('viz: host that is not an address', 'astop_sim', 'viz', p('host:=bad_host'),
      "[viz]: parameter host: 'bad_host' is not an IP address or host name"),
+    ('viz: drone that is not a name', 'astop_sim', 'viz', p('drones:=[cf0,cf-1]'),
+     "[viz]: parameter drones: 'cf-1' is not a drone name (a letter, then letters, digits or _)"),
 ]
 _STAMP = re.compile(r'^\[ERROR\] \[[0-9.]+\] ')
 

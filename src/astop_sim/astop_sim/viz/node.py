@@ -67,6 +67,17 @@ def _host_problem(host: str) -> str | None:
     return f'{host[:100]!r} is not an IP address or host name'
 
 
+_TOKEN = re.compile(r'[A-Za-z][A-Za-z0-9_]*$')
+
+
+def _drones_problem(names: list[str]) -> str | None:
+    """Why ``names`` are not drone names (a ROS name token each: their topics' namespace)."""
+    for name in names:
+        if not _TOKEN.match(name):
+            return f'{name[:50]!r} is not a drone name (a letter, then letters, digits or _)'
+    return None
+
+
 PARAMS = (
     Param('graph', 'fig3', 'Graph file or shipped graph name, drawn as the scene',
           read_only=True),
@@ -77,7 +88,8 @@ PARAMS = (
     Param('rate', 10.0, 'Rate at which the newest TF, poses and drones are sent, Hz of wall time',
           read_only=True, low=0.5, high=100.0),
     Param('drones', [], 'Drones whose /<drone>/decision is shown from the start ([]: the drones '
-          'of each trial announcement, as they come)', read_only=True, item=str),
+          'of each trial announcement, as they come)', read_only=True, item=str,
+          check=_drones_problem),
 )
 
 #: /tf and /poses as the view takes them: best effort (the publisher never waits for it), and
