@@ -2,7 +2,7 @@
 
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.graph import load_graph
-from astop_sim.arena import value_colour, world_setup
+from astop_sim.arena import world_setup
 from astop_sim.fleet import (dump_fleet, fleet_for_graph, fleet_from_dict,
                              fleet_from_parameters, load_fleet, params_file, Robot, seats_of)
 import pytest
@@ -97,11 +97,6 @@ def test_bad_fleet_files(data, error):
 def test_unreadable_fleet_file(tmp_path):
     with pytest.raises(ConfigError, match='cannot read the fleet file'):
         load_fleet(tmp_path / 'missing.yaml')
-
-
-def test_value_colour_runs_from_blue_to_yellow():
-    low, high = value_colour(1.0, 1.0, 3.0), value_colour(3.0, 1.0, 3.0)
-    assert low[2] > high[2] and high[0] > low[0]
 
 
 @pytest.mark.parametrize('graph', ['fig3', 'fig5'])

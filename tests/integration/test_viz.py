@@ -19,7 +19,7 @@ import subprocess
 import time
 
 from astop_policy.core.graph import load_graph
-from astop_sim.arena import value_colour
+from astop_sim.colours import value_colour
 from astop_sim.processes import executable, ros_args, wait_for
 import pytest
 import rclpy

@@ -46,7 +46,8 @@ from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARK
                                   parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
                                   refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
                                   SETPOINT_QOS, STATUS_QOS, TF_QOS, TF_TOPIC)
-from astop_sim.arena import DRONE_COLOURS, value_colour, world_setup
+from astop_sim.arena import world_setup
+from astop_sim.colours import DRONE_COLOURS, value_colour
 from astop_sim.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
                              FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
 from astop_sim.physics.commander import (ALL_GROUPS, Commander, CommanderConfig, in_group,
