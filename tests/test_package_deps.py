@@ -24,7 +24,8 @@ ROSDEP_KEYS = {
         'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'std_srvs',
         'geometry_msgs', 'rosgraph_msgs', 'visualization_msgs', 'tf2_msgs',
         'ament_index_python', 'rosidl_parser', 'launch', 'launch_ros', 'astop_interfaces',
-        'astop_policy', 'crazyflie_interfaces', 'motion_capture_tracking_interfaces')},
+        'astop_policy', 'crazyflie_interfaces', 'motion_capture_tracking_interfaces',
+        'domain_coordinator')},
     # Python libraries packaged by Debian/Ubuntu.
     'numpy': 'python3-numpy',
     'yaml': 'python3-yaml',

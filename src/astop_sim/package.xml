@@ -24,6 +24,7 @@
   <exec_depend>crazyflie_interfaces</exec_depend>
   <exec_depend>motion_capture_tracking_interfaces</exec_depend>
   <exec_depend>astop_policy</exec_depend>
+  <exec_depend>domain_coordinator</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -31,6 +32,7 @@
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -149,6 +149,9 @@ class CrossplayConfig:
     stress_pause: float = 2.0
     """--stress: longest pause of a node, wall s (pauses are drawn uniformly up to it, about
     one every 2 * stress_pause wall seconds)."""
+    viz: bool = False
+    """Start the live view with each session (``ros2 run astop_sim viz``: Foxglove WebSocket on
+    ws://127.0.0.1:8765, docs/viz.md)."""
 
     def validate(self) -> 'CrossplayConfig':
         """
@@ -382,6 +385,9 @@ def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
         plan.append(SessionProcess('recorder', 'astop_sim', 'recorder', dict(
             sim, output=bag_path.replace('/trial_{trial_id}', '/trial'),
             split_by_trial='{trial_id}' in bag_path, storage=config.storage, drones=drones)))
+    if config.viz:
+        plan.append(SessionProcess('viz', 'astop_sim', 'viz', {'graph': graph_arg,
+                                                               'drones': drones}))
     plan.append(SessionProcess('referee', 'astop_sim', 'referee', dict(
         sim, **session, graph=graph_arg, drones=drones,
         schedule_file=str(schedule_file), results_file=str(results_file),
@@ -681,6 +687,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--stress-pause', type=float_arg, default=CrossplayConfig.stress_pause,
                         help='--stress: longest pause of a node, wall s; 0: no pauses '
                         '(default: %(default)s)')
+    parser.add_argument('--viz', action='store_true',
+                        help='serve the live view to Foxglove on ws://127.0.0.1:8765 '
+                        '(ros2 run astop_sim viz; see docs/viz.md)')
     return parser
 
 
@@ -695,7 +704,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              record=args.record, storage=args.storage, backend=args.backend,
                              command_mode=args.command_mode, pose_source=args.pose_source,
                              stress=args.stress, stress_hogs=args.stress_hogs,
-                             stress_pause=args.stress_pause)
+                             stress_pause=args.stress_pause, viz=args.viz)
 
     def session() -> int:
         config.validate()
