@@ -32,8 +32,9 @@ def test_crossplay_flies_on_a_running_crazyswarm2_server(session, tmp_path):
         assert row['outcomes'] == ['reached'] * 2 or row['collision_count'] > 0, row
     for drone in ('cf0', 'cf1'):
         drone_log = (out / 'fig3' / 'logs' / f'{drone}.log').read_text()
+        # The referee announced trials 1 and 2 only once both drones were back on their
+        # start nodes (a drone may take the next trial before it logs its land plan's end).
         assert drone_log.count('flying home') >= 2, drone_log
-        assert 'back on start node' in drone_log
     assert not (out / 'fig3' / 'logs' / 'world.log').exists()
 
 

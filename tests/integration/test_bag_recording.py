@@ -82,7 +82,8 @@ def test_sigterm_mid_trial_leaves_a_complete_bag_that_opens(session, tmp_path):
     _wait_log(session, 'referee', 'trial 0: announced', 90)
     _wait_log(session, 'cf1', 'trial 0:', 30)
     time.sleep(1.5)  # into the flight
-    assert not results.exists(), 'the trial ended before the signal; not mid-trial'
+    assert not (results.exists() and results.read_text().strip()), (
+        'the trial ended before the signal; not mid-trial')
     session.group.signal('recorder', signal.SIGTERM)
     assert session.group.wait('recorder', 20) == 0, session.group.log('recorder')
     written, received = session.recorded('recorder')
@@ -133,14 +134,21 @@ def _offline_rows(bag):
                 quat = np.array([[p[d].rotation.x, p[d].rotation.y, p[d].rotation.z,
                                   p[d].rotation.w] for d in scorer.drones])
                 scorer.poses(t, pos, quat)
-                if scorer.over(t):
+                if scorer.over():
                     out.append(dict(scorer.score(t).as_dict(), graph=graph.name,
                                     graph_fingerprint=graph.fingerprint))
                     scorer = None
     return out
 
 
-def _diff(a, b, ignore=('bag', 'pairing', 'arrangement')):
+#: Fields of a results row that count the session's traffic rather than score the trial.
+ACCOUNTING = ('bag', 'pairing', 'arrangement', 'session_id', 'ignored_messages',
+              'dropped_setpoints', 'refused_messages')
+#: Fields the offline scoring below cannot reproduce: it feeds no flight status or world event.
+VALIDITY = ('valid', 'invalid_reasons')
+
+
+def _diff(a, b, ignore=ACCOUNTING):
     return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b))
             if k not in ignore and a.get(k) != b.get(k)}
 
@@ -172,7 +180,7 @@ def test_replayed_session_reproduces_every_trial_result(session, tmp_path):
                                             f'recorded frames {sorted(offline)}\n'
                                             f'{session.logs()}')
     for trial_id, want in offline.items():
-        diff = _diff(want, got[trial_id])
+        diff = _diff(want, got[trial_id], ACCOUNTING + VALIDITY)
         assert not diff, (f'trial {trial_id}: the replay differs from the recorded frames '
                           f'(recorded, replay): {diff}\n{session.logs()}')
     png = tmp_path / 'trial1.png'

@@ -191,7 +191,9 @@ def attacked(tmp_path_factory):
         rogue = None
         try:
             group.start('world', [executable('astop_sim', 'world')] + ros_args({
-                'graph': 'fig3', 'real_time_factor': 5.0, 'session_id': SESSION}))
+                # Real time: the trial outlasts the rogue's discovery of every service (at
+                # factor 5 the referee finished in 1.7 s, before its service was discovered).
+                'graph': 'fig3', 'real_time_factor': 1.0, 'session_id': SESSION}))
             rogue = Rogue(domain, graph)
             for seat, (drone, policy) in enumerate((('cf0', sp), ('cf1', astop))):
                 group.start(drone, [executable('astop_policy', 'drone')] + ros_args({
