@@ -37,6 +37,7 @@ from __future__ import annotations
 import collections
 import math
 import sys
+import time
 from typing import Any
 
 from astop_interfaces.msg import Decision, FlightStatus, Trial, TrialResult
@@ -112,6 +113,9 @@ PARAMS = (
           'taken: the Crazyswarm2 server, or the motion-capture node', read_only=True,
           check=lambda v: node_names_ok([v])),
 )
+#: Longest wall time the drone waits for its server's services before it advertises its
+#: flight status anyway, s.
+SERVICE_WAIT = 30.0
 #: FlightStatus phase of each Mission phase.
 _PHASE_CODE = dict(zip(PHASES, (FlightStatus.PHASE_TAKEOFF, FlightStatus.PHASE_CRUISE,
                                 FlightStatus.PHASE_LANDING, FlightStatus.PHASE_DONE)))
@@ -145,7 +149,9 @@ class DroneNode(Node):
         self.full_states = self.create_publisher(FullState, topic('cmd_full_state'),
                                                  SETPOINT_QOS)
         self.decisions = self.create_publisher(Decision, topic('decision'), LATCHED_QOS)
-        self.flight_pub = self.create_publisher(FlightStatus, topic('flight'), FLIGHT_QOS)
+        # Advertised once the server's services are discovered (_advertise): the referee
+        # starts its first trial only when every drone's flight status topic is there.
+        self.flight_pub = None
         self.commands = {
             'takeoff': self.create_client(Takeoff, topic('takeoff')),
             'land': self.create_client(Land, topic('land')),
@@ -169,6 +175,8 @@ class DroneNode(Node):
         self.position: tuple[float, float, float] | None = None
         self.mission: Mission | None = None
         self.trial_id: int | None = None
+        self.result_for: int | None = None
+        """Trial id of the latest result of this drone's trial (then it may fly home)."""
         self.trial_start = 0.0
         self.other_sessions = 0
         self.stale_poses = 0
@@ -181,6 +189,8 @@ class DroneNode(Node):
         self.sim_time = follow_sim_time(self)
         self.timer = self.create_timer(1.0 / p['setpoint_rate'], self.on_tick)
         self.create_timer(0.01, self.inputs.poll, clock=self.wall)
+        self.started = time.monotonic()
+        self.advertise_timer = self.create_timer(0.1, self._advertise, clock=self.wall)
         self.get_logger().info(
             f"drone {self.drone}, seat {self.seat}, graph '{self.graph.name}' "
             f'({self.graph.fingerprint[:12]}), {p["command_mode"]} commands, pose from '
@@ -232,6 +242,8 @@ class DroneNode(Node):
         self.sim_time.check()
         self.status_phase = None
         self.trial_id = msg.trial_id
+        # A flight home that is still landing: the next take-off waits for its land plan.
+        not_before = self.mission.idle_at if self.mission is not None else -math.inf
         self.mission = None
         self.homing = False
         self.calls.clear()
@@ -285,7 +297,7 @@ class DroneNode(Node):
         # may still be where the previous trial ended.
         start = self.graph.node[choice.path[0]]
         waypoints = [(self.graph.node[v].x, self.graph.node[v].y) for v in choice.path[1:]]
-        self.mission = Mission((start.x, start.y), waypoints, config, deadline)
+        self.mission = Mission((start.x, start.y), waypoints, config, deadline, not_before)
         self.position = None
         self._status(force=True)
         log.info(f'trial {msg.trial_id}: {policy.algorithm} policy {policy.policy_id} picks '
@@ -300,6 +312,7 @@ class DroneNode(Node):
         if (msg.session_id != self.session or msg.trial_id != self.trial_id
                 or self.drone not in msg.drones or self.homing):
             return
+        self.result_for = msg.trial_id
         if self.mission is not None and not self.mission.done:
             self.mission.end()
             return  # once it has landed, on_tick comes back here for the way home
@@ -353,8 +366,22 @@ class DroneNode(Node):
             else:
                 log.info(f'trial {self.trial_id}: {mission.config.on_goal} on goal')
             self.mission = None
-            if mission.ended and self.p['return_home'] and not self.homing:
+            if (self.result_for == self.trial_id and self.p['return_home']
+                    and not self.homing):
                 self._fly_home(self.trial_id)
+
+    def _advertise(self) -> None:
+        """Advertise the flight status once the server's services are discovered (bounded)."""
+        waiting = [c.srv_name for c in self.commands.values() if not c.service_is_ready()]
+        waited = time.monotonic() - self.started
+        if waiting and waited < SERVICE_WAIT:
+            return
+        if waiting:
+            self.get_logger().warning(f'after {SERVICE_WAIT:g} s still waiting for '
+                                      f'{", ".join(waiting)}; flying anyway')
+        self.flight_pub = self.create_publisher(FlightStatus, drone_topic(self.drone, 'flight'),
+                                                FLIGHT_QOS)
+        self.destroy_timer(self.advertise_timer)
 
     def _status(self, force: bool = False) -> None:
         """
@@ -363,7 +390,7 @@ class DroneNode(Node):
         Nothing while flying home (the trial is over).
         """
         mission = self.mission
-        if mission is None or self.homing or self.trial_id is None:
+        if mission is None or self.homing or self.trial_id is None or self.flight_pub is None:
             return
         now = self.now()
         phase = mission.phase

@@ -126,12 +126,18 @@ class Mission:
     :param waypoints: (x, y) of the path's nodes after the start, ending at the goal.
     :param config: how to fly.
     :param deadline: time after which the flight ends where the drone is, s (inf: none).
+    :param not_before: earliest time of the take-off, s: the end of the land plan of a
+        previous flight (the firmware's planner refuses a take-off until it is idle).
     """
 
     def __init__(self, start: Sequence[float], waypoints: Sequence[Sequence[float]],
-                 config: FlightConfig, deadline: float = math.inf) -> None:
+                 config: FlightConfig, deadline: float = math.inf,
+                 not_before: float = -math.inf) -> None:
         config.validate()
         self.config = config
+        self.not_before = not_before
+        self.idle_at = -math.inf
+        """Time the land plan sent ends (the planner is idle from then), s."""
         h = config.height
         points = [(float(start[0]), float(start[1]), h)]
         points += [(float(x), float(y), h) for x, y in waypoints]
@@ -150,6 +156,8 @@ class Mission:
         self._waited: float | None = None
         """Time waited for the last command's effect (None: not waiting), s, counted from the
         steps' clamped time increments: a jump of the clock counts max_tick at most."""
+        self._land_duration = 0.0
+        """Duration of the land command sent, s of sim time."""
         self._waypoint = 1
         self._last: float | None = None
         self._at_goal: float | None = None
@@ -215,6 +223,8 @@ class Mission:
             out.append(Action('land', (here[0], here[1], LAND_HEIGHT), duration=duration))
             self.phase = 'landing'
             self._waited = 0.0
+            self._land_duration = duration
+            self.idle_at = now + duration
         else:
             if streaming:
                 out.append(Action('go_to', (here[0], here[1], cfg.height), duration=1.0))
@@ -271,7 +281,10 @@ class Mission:
             return self._cruise_stream(now, dt, position) if streaming else \
                 self._cruise_go_to(now, position)
         if self.phase == 'landing':
-            if position is not None and position[2] <= TOUCHDOWN_HEIGHT:
+            # Done at touchdown once the land plan has run its duration: until then the
+            # firmware's planner is not idle and refuses the next take-off.
+            if (position is not None and position[2] <= TOUCHDOWN_HEIGHT
+                    and self._waited >= self._land_duration):
                 self.phase = 'done'
             elif self._waited is not None and self._waited > (
                     cfg.height / cfg.vertical_speed + cfg.command_timeout):
@@ -283,6 +296,8 @@ class Mission:
         cfg = self.config
         duration = cfg.height / cfg.vertical_speed
         if not self._sent:
+            if now < self.not_before:
+                return []
             self._sent = True
             self._waited = 0.0
             return [Action('takeoff', tuple(self.points[0]), duration=duration)]

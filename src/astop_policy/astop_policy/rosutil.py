@@ -484,6 +484,10 @@ def node_main(name: str, make_node: Callable[[], Node],
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except TypeError as exc:
+        # SIGINT inside a C extension call (e.g. a deserialization) comes out as its error.
+        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise
     except (RCLError, RuntimeError) as exc:
         if node is None and isinstance(exc, RCLError):
             print(f'{name}: error: {_rcl_reason(exc)}', file=sys.stderr)

@@ -44,9 +44,9 @@ RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 #: The node name rmw reports for an endpoint whose participant's node names are not known yet.
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: Longest wall time a message waits for its publisher to be discovered, s.
-DISCOVERY_WAIT = 2.0
+DISCOVERY_WAIT = 5.0
 #: Most messages kept while their publishers are not discovered, per subscription.
-MAX_WAITING = 1000
+MAX_WAITING = 10_000
 
 
 class _Gid(ctypes.Structure):
@@ -314,6 +314,11 @@ class Inputs:
     def refused(self) -> int:
         """Return how many messages were refused, over every subscription."""
         return sum(sub.refused for sub in self.subs)
+
+    @property
+    def waiting(self) -> int:
+        """Return how many messages wait for the discovery of their publisher."""
+        return sum(len(sub.waiting) for sub in self.subs)
 
     def destroy(self) -> None:
         """Destroy every subscription."""

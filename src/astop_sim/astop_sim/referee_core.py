@@ -79,9 +79,10 @@ class RefereeConfig:
     max_frame_gap: float = 0.25
     """Longest sim-time gap between two pose frames of a valid trial, s (frames come every
     0.01 s)."""
-    stall_limit: float = 2.0
+    stall_limit: float = 5.0
     """Longest sim-time pause in a flying drone's flight statuses of a valid trial, s (they come
-    every 0.2 s); 0 does not check them (e.g. drones that publish none)."""
+    every 0.2 s; at real-time factor 10 a loaded machine pauses a process for 0.25 s of wall
+    time, 2.5 s of sim time); 0 does not check them (e.g. drones that publish none)."""
 
 
 @dataclasses.dataclass
@@ -201,7 +202,8 @@ class TrialScorer:
         self.deadline = start_time + timeout
         self.end_time: float | None = None
         """Sim time the trial ended (None while it runs)."""
-        self.last_frame = start_time
+        self.last_frame: float | None = None
+        """Stamp of the latest frame applied (None before the trial's first frame)."""
         self.invalid: dict[str, str] = {}
         """Reasons the trial is invalid: code -> detail (the first one of each code)."""
         self.status_time = np.full(n, np.nan)
@@ -355,6 +357,14 @@ class TrialScorer:
             self.end_time = time
 
     def _frame_gap(self, time: float) -> None:
+        """
+        Check the gap since the previous frame (from the trial's first frame on).
+
+        The first frame may come later than the announcement, which the referee stamps with
+        its own clock: the drones have not moved before they got the trial.
+        """
+        if self.last_frame is None:
+            return
         gap = time - self.last_frame
         if gap > self.config.max_frame_gap:
             self.invalidate('frame_gap', f'no pose frame for {gap:.2f} s of sim time, '

@@ -52,7 +52,7 @@ from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topi
                                   POSE_SUB_QOS, POSES_TOPIC, RESET_SERVICE,
                                   RESULT_QOS, SERVER_NODE, SESSION_PARAM, SIM_EVENTS_TOPIC,
                                   TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
-from astop_policy.sources import Inputs
+from astop_policy.sources import DISCOVERY_WAIT, Inputs, UNKNOWN_NODE
 from astop_sim.referee_core import OUTCOMES, RefereeConfig, TrialScore, TrialScorer
 from motion_capture_tracking_interfaces.msg import NamedPoseArray
 import numpy as np
@@ -92,7 +92,7 @@ PARAMS = (
           fixed=True),
     Param('max_frame_gap', 0.25, 'Longest sim-time gap between pose frames of a valid trial, s',
           low=0.02, high=60.0, fixed=True),
-    Param('stall_limit', 2.0, "Longest sim-time pause of a flying drone's flight statuses "
+    Param('stall_limit', 5.0, "Longest sim-time pause of a flying drone's flight statuses "
           '(/<drone>/flight) in a valid trial, s; 0: not checked', low=0.0, high=600.0,
           fixed=True),
     Param('pose_source', 'tf', "Where the drones' poses come from: 'tf' (/tf, world -> "
@@ -198,6 +198,8 @@ class RefereeNode(Node):
         # Taken in this order at each poll: what tells a trial is invalid before the frames
         # that end it.
         self.inputs = Inputs(self)
+        self._held_since: float | None = None
+        """Wall time a finished trial started waiting for undiscovered publishers."""
         self.inputs.add(SimEvent, SIM_EVENTS_TOPIC, EVENT_QOS, self.on_event, world)
         for drone in self.drones:
             self.inputs.add(FlightStatus, drone_topic(drone, 'flight'), FLIGHT_QOS,
@@ -283,6 +285,19 @@ class RefereeNode(Node):
         ending = self.scorer is not None and self.scorer.over()
         self.inputs.poll()
         if ending and self.scorer is not None:
+            if self.inputs.waiting:
+                # Messages sent during the trial wait for their publisher's discovery (a
+                # loaded machine discovers node names late): score once they are in.
+                now = time.monotonic()
+                if self._held_since is None:
+                    self._held_since = now
+                    self.get_logger().info(
+                        f'trial {self.scorer.trial_id}: ended; waiting up to {DISCOVERY_WAIT:g} s '
+                        f'for {self.inputs.waiting} message(s) whose publisher is not '
+                        'discovered yet')
+                if now - self._held_since <= DISCOVERY_WAIT:
+                    return
+            self._held_since = None
             self._finish(self.scorer.score())
         self.on_tick()
 
@@ -346,7 +361,16 @@ class RefereeNode(Node):
                                 msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
 
     def on_trial(self, msg: Trial) -> None:
-        """Scoring-only mode: start scoring a trial announced by someone else."""
+        """
+        Scoring-only mode: start scoring a trial announced by someone else.
+
+        Without a ``session_id`` parameter it scores the session of the first trial it sees
+        (a replayed bag's), and from then on only that one.
+        """
+        if not self.session and msg.session_id:
+            self.session = msg.session_id
+            self.get_logger().info(f'scoring session {self.session[:64]!r} (of the first /trial '
+                                   'seen)')
         if self._other_session(TRIAL_TOPIC, msg.session_id):
             return
         if self.trial is not None and msg.trial_id == self.trial.trial_id:
@@ -492,10 +516,18 @@ class RefereeNode(Node):
         self.between_until = self.sim_now() + self.p['settle_after']
         self._enter('between')
 
+    def _named(self, topic: str) -> bool:
+        """Return whether ``topic`` has publishers, each with its node's name discovered."""
+        infos = self.get_publishers_info_by_topic(topic)
+        return bool(infos) and all(i.node_name != UNKNOWN_NODE for i in infos)
+
     def _ready(self) -> bool:
+        # Every input's publishers discovered with their node names: until then the publisher
+        # checks hold their messages (a first trial would start with poses held back).
         missing = [d for d in self.drones
-                   if self.count_publishers(drone_topic(d, 'decision')) == 0]
-        if self.count_publishers(self.pose_topic) == 0:
+                   if not (self._named(drone_topic(d, 'decision'))
+                           and self._named(drone_topic(d, 'flight')))]
+        if not self._named(self.pose_topic):
             missing.append(f'the poses ({self.pose_topic})')
         world = self.reset_client.service_is_ready() or not self.p['reset']
         if not missing and world and self.sim_now() > 0:
