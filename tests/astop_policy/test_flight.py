@@ -56,6 +56,26 @@ def test_position_mission_takes_off_streams_then_notifies_and_lands():
     assert mission.phase == 'done' and not mission.failed and not mission.timed_out
 
 
+def test_a_landing_ends_only_when_its_land_plan_has_run_its_duration():
+    """Touching down early is not the end: the firmware refuses a take-off until then."""
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(height=1.0))
+    t, sent = 0.0, None
+    while not mission.done:
+        actions = mission.step(t, drone.position)
+        drone.apply(actions)
+        if any(a.kind == 'land' for a in actions):
+            sent, duration = t, [a for a in actions if a.kind == 'land'][0].duration
+        t += 0.05
+    assert sent is not None and t - 0.05 >= sent + duration - 1e-9
+
+
+def test_a_take_off_waits_for_the_previous_land_plan():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(), not_before=1.0)
+    assert mission.step(0.5, (0.0, 0.0, 0.01)) == []
+    assert [a.kind for a in mission.step(1.0, (0.0, 0.0, 0.01))] == ['takeoff']
+
+
 def test_stream_keeps_the_speed_limit():
     drone = FakeDrone()
     mission = Mission((0.0, 0.0), [(2.0, 0.0)], FlightConfig(speed=0.5))
@@ -188,7 +208,9 @@ def test_end_during_the_landing_lets_it_finish():
         t += 0.05
     mission.end()
     assert not mission.ended
-    drone.apply(mission.step(t, drone.position))
+    for _ in range(100):  # the land plan runs its duration (2 s from cruise height)
+        drone.apply(mission.step(t, drone.position))
+        t += 0.05
     assert mission.done and not mission.ended and not mission.timed_out
 
 
