@@ -25,7 +25,7 @@ ROSDEP_KEYS = {
         'geometry_msgs', 'rosgraph_msgs', 'visualization_msgs', 'tf2_msgs',
         'ament_index_python', 'rosidl_parser', 'launch', 'launch_ros', 'astop_interfaces',
         'astop_policy', 'crazyflie_interfaces', 'motion_capture_tracking_interfaces',
-        'domain_coordinator')},
+        'domain_coordinator', 'astop_sim')},
     # Python libraries packaged by Debian/Ubuntu.
     'numpy': 'python3-numpy',
     'yaml': 'python3-yaml',
@@ -38,7 +38,8 @@ ROSDEP_KEYS = {
     'foxglove': 'python3-foxglove-sdk-pip',
 }
 #: The ament_python packages and the folders holding their code.
-PACKAGES = {'astop_policy': ('astop_policy',), 'astop_sim': ('astop_sim', 'launch')}
+PACKAGES = {'astop_policy': ('astop_policy',), 'astop_sim': ('astop_sim', 'launch'),
+            'astop_ros2_shim': ('astop_ros2_shim',)}
 
 
 def imports(package: str) -> dict[str, str]:

@@ -10,10 +10,10 @@ import pathlib
 import sys
 
 NODES = (
-    ('astop_sim', 'world', 'astop_sim.world_node'),
+    ('astop_sim', 'world', 'astop_sim.world.node'),
     ('astop_policy', 'drone', 'astop_policy.drone_node'),
-    ('astop_sim', 'referee', 'astop_sim.referee_node'),
-    ('astop_sim', 'recorder', 'astop_sim.recorder'),
+    ('astop_sim', 'referee', 'astop_sim.referee.node'),
+    ('astop_sim', 'recorder', 'astop_sim.bag.recorder'),
     ('astop_sim', 'viz', 'astop_sim.viz.node'),
 )
 
@@ -71,7 +71,7 @@ def render() -> str:
             out.append(f'| `{p.name}` | {_value(p.default)} | {rng} | '
                        f'{"yes" if p.read_only else ""} | {p.description} |')
         out.append('')
-    from astop_sim.crossplay import build_parser
+    from astop_sim.trials.crossplay import build_parser
 
     out.append('## `ros2 run astop_sim crossplay`\n')
     out.append('```\n' + build_parser().format_help().strip() + '\n```\n')

@@ -127,7 +127,7 @@ astop_build() {
   have=$(cat "$WS/install/.astop-build" 2>/dev/null || true)
   [ "$want" = "$have" ] && return 0
   for pkg in "${used[@]}"; do astop_log "interface package ${pkg/: / from }"; done
-  astop_log 'colcon build (the interface packages, astop_policy, astop_sim)'
+  astop_log 'colcon build (the interface packages, astop_policy, astop_sim, astop_ros2_shim)'
   (
     astop_base_env
     cd "$WS"

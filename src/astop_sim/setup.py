@@ -26,12 +26,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'world = astop_sim.world_node:main',
-            'referee = astop_sim.referee_node:main',
-            'crossplay = astop_sim.crossplay:main',
-            'bench = astop_sim.bench:main',
-            'recorder = astop_sim.recorder:main',
-            'replay = astop_sim.replay:main',
+            'world = astop_sim.world.node:main',
+            'referee = astop_sim.referee.node:main',
+            'crossplay = astop_sim.trials.crossplay:main',
+            'bench = astop_sim.bench.cli:main',
+            'recorder = astop_sim.bag.recorder:main',
+            'replay = astop_sim.bag.replay:main',
             'bag = astop_sim.bag.cli:main',
             'viz = astop_sim.viz.node:main',
         ],

@@ -11,7 +11,7 @@ import subprocess
 import sys
 
 from astop_policy.core.errors import ConfigError
-from astop_sim.referee_node import load_schedule
+from astop_sim.referee.node import load_schedule
 import pytest
 
 GOOD = '- {drones: [cf0, cf1], seats: [0, 1], policy_ids: [a, b]}\n'
@@ -66,21 +66,23 @@ def test_the_good_schedule_loads(tmp_path):
 CROSSPLAY = 'ros2 run astop_sim crossplay'
 #: (case, module, arguments, the one stderr line).
 COMMANDS = [
-    ('crossplay: NaN real-time factor', 'astop_sim.crossplay', ['--rtf', 'nan'],
+    ('crossplay: NaN real-time factor', 'astop_sim.trials.crossplay', ['--rtf', 'nan'],
      f"{CROSSPLAY}: error: argument --rtf: must be a finite number, got 'nan' (see "
      f"'{CROSSPLAY} --help')"),
-    ('crossplay: real-time factor too high', 'astop_sim.crossplay', ['--rtf', '5000'],
+    ('crossplay: real-time factor too high', 'astop_sim.trials.crossplay', ['--rtf', '5000'],
      'crossplay: error: real_time_factor must be in [0, 1000], got 5000.0'),
-    ('crossplay: zero trials', 'astop_sim.crossplay', ['--trials', '0'],
+    ('crossplay: zero trials', 'astop_sim.trials.crossplay', ['--trials', '0'],
      'crossplay: error: trials must be in 1..100000, got 0'),
-    ('crossplay: 10^9 trials (trial ids are uint32)', 'astop_sim.crossplay',
+    ('crossplay: 10^9 trials (trial ids are uint32)', 'astop_sim.trials.crossplay',
      ['--trials', '1000000000'], 'crossplay: error: trials must be in 1..100000, got 1000000000'),
-    ('crossplay: 400-digit trials', 'astop_sim.crossplay', ['--trials', '7' * 400],
+    ('crossplay: 400-digit trials', 'astop_sim.trials.crossplay', ['--trials', '7' * 400],
      f"{CROSSPLAY}: error: argument --trials: must be a 64-bit integer, got '" + '7' * 39
      + f"... (362 more characters) (see '{CROSSPLAY} --help')"),
-    ('crossplay: negative seed (a ValueError before)', 'astop_sim.crossplay', ['--seed', '-1'],
+    ('crossplay: negative seed (a ValueError before)', 'astop_sim.trials.crossplay',
+     ['--seed', '-1'],
      'crossplay: error: seed must be >= 0, got -1'),
-    ('crossplay: missing policy directory', 'astop_sim.crossplay', ['--policies', '{d}/nope'],
+    ('crossplay: missing policy directory', 'astop_sim.trials.crossplay',
+     ['--policies', '{d}/nope'],
      'crossplay: error: {d}/nope: no such policy directory'),
     ('bag: alias bomb in metadata.yaml', 'astop_sim.bag.cli', ['info', '{d}/bomb'],
      'bag info: error: {d}/bomb/metadata.yaml: line 2, column 6: YAML anchors (&a) are not '

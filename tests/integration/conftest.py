@@ -10,7 +10,7 @@ import os
 import pathlib
 import sys
 
-from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
+from astop_sim.trials.processes import executable, ProcessGroup, ros_args, wait_for
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

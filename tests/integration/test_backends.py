@@ -2,7 +2,7 @@
 
 import json
 
-from astop_sim.processes import executable
+from astop_sim.trials.processes import executable
 import pytest
 
 pytestmark = pytest.mark.integration

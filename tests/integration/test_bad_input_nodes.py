@@ -9,7 +9,7 @@ traceback, and log exactly the expected line: ``[node]: message`` for the node's
 
 import re
 
-from astop_sim.processes import executable
+from astop_sim.trials.processes import executable
 import pytest
 
 pytestmark = pytest.mark.integration

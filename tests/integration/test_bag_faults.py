@@ -20,7 +20,7 @@ import sys
 
 from astop_sim.bag.info import bag_info
 from astop_sim.bag.storage import open_bag, read_messages
-from astop_sim.processes import executable, ros_args, wait_for
+from astop_sim.trials.processes import executable, ros_args, wait_for
 from mcap.reader import make_reader
 import pytest
 
@@ -40,7 +40,7 @@ def _record_under_load(session, bag, storage):
         'use_sim_time': True, 'output': str(bag), 'drones': DRONES, 'storage': storage,
         'flush_period': 0.5}))
     wait_for(lambda: 'recording ' in group.log('recorder'), 60, 'the recorder to subscribe')
-    group.start('publisher', [sys.executable, '-m', 'astop_sim.bag.bench', '--drones',
+    group.start('publisher', [sys.executable, '-m', 'astop_sim.bench.bag', '--drones',
                               str(len(DRONES)), '--rate', '250', '--duration', '60'])
     # The publisher streams once every topic is matched; 2 MB are several seconds of it.
     wait_for(lambda: bag_size(bag) > 2_000_000, 90, 'the bag to grow past 2 MB')

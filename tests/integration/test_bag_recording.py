@@ -18,8 +18,8 @@ from astop_sim.bag.info import bag_info
 from astop_sim.bag.plot import plot_trial
 from astop_sim.bag.storage import open_bag, read_messages
 from astop_sim.bag.typestore import decoder_store
-from astop_sim.processes import executable, ros_args, wait_for
-from astop_sim.referee_core import RefereeConfig, TrialScorer
+from astop_sim.referee.core import RefereeConfig, TrialScorer
+from astop_sim.trials.processes import executable, ros_args, wait_for
 import numpy as np
 import pytest
 

@@ -6,7 +6,7 @@ import sys
 import time
 
 from astop_sim.bag.info import bag_info
-from astop_sim.processes import wait_for
+from astop_sim.trials.processes import wait_for
 import pytest
 
 pytestmark = pytest.mark.integration

@@ -14,8 +14,8 @@ import signal
 import time
 
 from astop_sim.bag.info import bag_info
-from astop_sim.processes import executable, wait_for
-from astop_sim.watchdog import marked
+from astop_sim.trials.processes import executable, wait_for
+from astop_sim.trials.watchdog import marked
 import pytest
 
 pytestmark = pytest.mark.integration

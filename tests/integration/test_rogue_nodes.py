@@ -24,7 +24,7 @@ from astop_policy.core.policy import load_policy
 from astop_policy.rosutil import (CONTACTS_TOPIC, EVENT_QOS, LATCHED_QOS, POSE_QOS, POSES_TOPIC,
                                   RESULT_QOS, ROBOT_POSE_QOS, SETPOINT_QOS, TF_QOS, TF_TOPIC,
                                   TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
-from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
+from astop_sim.trials.processes import executable, ProcessGroup, ros_args, wait_for
 from crazyflie_interfaces.msg import Position
 import domain_coordinator
 from geometry_msgs.msg import PoseStamped, TransformStamped

@@ -4,7 +4,7 @@ import os
 import shutil
 import subprocess
 
-from astop_sim.processes import executable
+from astop_sim.trials.processes import executable
 import pytest
 
 pytestmark = pytest.mark.integration

@@ -11,7 +11,7 @@ import time
 
 from astop_interfaces.srv import ResetWorld
 from astop_policy.core.graph import load_graph
-from astop_sim.processes import executable, ProcessGroup, ros_args, wait_for
+from astop_sim.trials.processes import executable, ProcessGroup, ros_args, wait_for
 from cfpy import CrazyflieAPI, near
 from crazyflie_interfaces.msg import Status
 from crazyflie_interfaces.srv import GoTo

@@ -1,6 +1,6 @@
 """Nodes refuse bad start-up configuration with one clear line and exit code 2."""
 
-from astop_sim.processes import executable
+from astop_sim.trials.processes import executable
 import pytest
 import yaml
 

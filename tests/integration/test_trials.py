@@ -5,7 +5,7 @@ import signal
 from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy
-from astop_sim.processes import wait_for
+from astop_sim.trials.processes import wait_for
 import numpy as np
 import pytest
 

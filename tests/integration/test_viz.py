@@ -19,8 +19,8 @@ import subprocess
 import time
 
 from astop_policy.core.graph import load_graph
-from astop_sim.colours import value_colour
-from astop_sim.processes import executable, ros_args, wait_for
+from astop_sim.trials.processes import executable, ros_args, wait_for
+from astop_sim.world.colours import value_colour
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor

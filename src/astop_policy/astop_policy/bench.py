@@ -159,8 +159,8 @@ def run(args: argparse.Namespace) -> int:
     print(f'  full Table 1 wall time ({kind}): {total:.0f} s = {total / 60:.1f} min '
           f'(target: at most 60 min on 2 cores); {load()}')
     if args.full:
-        from astop_policy.cli import _write_table1
+        from astop_policy.core.experiments import write_table1
 
-        files = _write_table1(pathlib.Path(args.out), result)
+        files = write_table1(pathlib.Path(args.out), result)
         print(f'  the full run\'s Table 1: {", ".join(map(str, files))}')
     return 0

@@ -174,7 +174,8 @@ def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None =
               with_table1: bool = True, scoring: str = 'stated') -> str:
     """Figures 4, 6, 7 and Table 1 into ``out``; returns the printed summary."""
     from astop_policy.core.crossplay import matrix
-    from astop_policy.core.experiments import CurveConfig, Table1Config, learning_curves, table1
+    from astop_policy.core.experiments import (CurveConfig, learning_curves, table1,
+                                               Table1Config, write_table1)
     from astop_policy.core.game import load_game
     from astop_policy.core.plots import plot_curves, plot_matrix
 
@@ -204,19 +205,11 @@ def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None =
     bar = _progress(n_graphs * len(t1.cells), 'Table 1 graphs')
     result = table1(t1, lambda cell, done: bar.update(1))
     bar.close()
-    files = _write_table1(out, result)
+    files = write_table1(out, result)
     lines += ['', f'Table 1 ({"quick: " if n_graphs < 1200 else ""}{n_graphs} graphs per cell, '
                   f'{sum(result.seconds.values()):.0f} s on {workers} worker(s)):',
               result.markdown().rstrip(), f'  files: {", ".join(map(str, files))}']
     return '\n'.join(lines)
-
-
-def _write_table1(out: pathlib.Path, result: Any) -> list[pathlib.Path]:
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / 'table1.md', out / 'table1.csv', out / 'table1_ties.csv']
-    for path, text in zip(files, (result.markdown(), result.csv(), result.ties_csv())):
-        path.write_text(text)
-    return files
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -247,7 +240,7 @@ def _cells(text: str | None) -> tuple[tuple[int, int], ...]:
 
 def cmd_table1(args: argparse.Namespace) -> int:
     """Run ``astop table1``: only the random-graph protocol."""
-    from astop_policy.core.experiments import Table1Config, table1
+    from astop_policy.core.experiments import Table1Config, table1, write_table1
 
     config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=_cells(args.cells),
                           workers=args.workers, seed=args.seed,
@@ -255,7 +248,7 @@ def cmd_table1(args: argparse.Namespace) -> int:
     bar = _progress(config.graphs * len(config.cells), 'Table 1 graphs')
     result = table1(config, lambda cell, done: bar.update(1))
     bar.close()
-    files = _write_table1(pathlib.Path(args.out), result)
+    files = write_table1(pathlib.Path(args.out), result)
     print(result.markdown())
     print(f'wall time {sum(result.seconds.values()):.1f} s on {config.workers} worker(s); '
           f'files {", ".join(map(str, files))}')

@@ -5,8 +5,9 @@ Cross-play trials of one graph, for native ROS 2 installs (``ros2 launch``).
     ros2 launch astop_sim trials.launch.py graph:=fig3 backend:=crazyswarm2 \\
         crazyflies_yaml:=/path/to/crazyflies.yaml
 
-The same session as ``ros2 run astop_sim crossplay`` (:func:`astop_sim.crossplay.make_schedule`
-and :func:`astop_sim.crossplay.session_processes`, over the same fleet-file code): with
+The same session as ``ros2 run astop_sim crossplay``
+(:func:`astop_sim.trials.crossplay.make_schedule` and
+:func:`astop_sim.trials.crossplay.session_processes`, over the same fleet-file code): with
 ``backend:=pybullet`` the PyBullet world (a Crazyswarm2 server) with the graph's fleet, one
 drone per seat and the referee; with ``backend:=crazyswarm2`` only the drones and the referee,
 against a Crazyswarm2 server started by Crazyswarm2's own launch (``ros2 launch crazyflie
@@ -17,9 +18,9 @@ ends when the referee has scored the last trial.
 """
 
 from astop_policy.core.graph import load_graph
-from astop_sim.crossplay import (BACKENDS, CrossplayConfig, make_output_dir, make_schedule,
-                                 session_processes)
-from astop_sim.fleet import load_fleet, seats_of
+from astop_sim.trials.crossplay import (BACKENDS, CrossplayConfig, make_output_dir,
+                                        make_schedule, session_processes)
+from astop_sim.world.fleet import load_fleet, seats_of
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.event_handlers import OnProcessExit

@@ -2,7 +2,7 @@
 
 import json
 
-from astop_sim.bench import bench_drones, fly_scripted_flight, main
+from astop_sim.bench.cli import bench_drones, fly_scripted_flight, main
 from astop_sim.physics.world import World
 import numpy as np
 

@@ -3,9 +3,9 @@
 from types import SimpleNamespace as NS
 
 from astop_policy.core.graph import load_graph
-from astop_sim.colours import DRONE_COLOURS, value_colour
 from astop_sim.viz.scene import (CYLINDER, LINE_LIST, LINE_STRIP, natural_key, pose_sample_of,
                                  Scene, SPHERE, TEXT, Transform, transforms_of)
+from astop_sim.world.colours import DRONE_COLOURS, value_colour
 import pytest
 
 

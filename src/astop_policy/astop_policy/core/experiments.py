@@ -19,6 +19,7 @@ import concurrent.futures
 import dataclasses
 import math
 import multiprocessing
+import pathlib
 import time
 from typing import Callable, Sequence
 
@@ -377,6 +378,19 @@ class Table1Result:
             rows.append(f'{c[0]},{c[1]},{self.config.scoring},{self.config.graphs},'
                         + ','.join(f'{v:.4f}' for v in values))
         return '\n'.join(rows) + '\n'
+
+
+def write_table1(out: pathlib.Path, result: Table1Result) -> list[pathlib.Path]:
+    """
+    Write a Table 1 run's Markdown, CSV and ties CSV into ``out`` (created if missing).
+
+    :returns: the files written.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / 'table1.md', out / 'table1.csv', out / 'table1_ties.csv']
+    for path, text in zip(files, (result.markdown(), result.csv(), result.ties_csv())):
+        path.write_text(text)
+    return files
 
 
 def _estimate(values: Sequence[float]) -> Estimate:

@@ -16,6 +16,6 @@ classes):
 
 :mod:`.bench` (``bench bag``) needs a ROS graph.
 
-The ROS nodes are :mod:`astop_sim.recorder` and :mod:`astop_sim.replay`; docs/bags.md
+The ROS nodes are :mod:`astop_sim.bag.recorder` and :mod:`astop_sim.bag.replay`; docs/bags.md
 describes the whole.
 """

@@ -16,7 +16,7 @@ recorded traffic alone what the trial earned, and compares it with what the refe
 * the reward: the game's normalised reward of the reached joint action (0 unless every seat
   reached a location), and of the decided one.
 
-Only the thresholds (:class:`~astop_sim.referee_core.RefereeConfig`) and the game's reward
+Only the thresholds (:class:`~astop_sim.referee.core.RefereeConfig`) and the game's reward
 function are shared with the referee; the replay of the traffic is this module's own. A valid
 trial whose recomputed score differs is *wrongly scored*; invalid trials are counted apart.
 """
@@ -34,7 +34,7 @@ from astop_sim.bag.errors import BagError
 from astop_sim.bag.info import find_trials, graph_for, TrialSpan
 from astop_sim.bag.storage import open_bag, read_messages
 from astop_sim.bag.typestore import decoder_store
-from astop_sim.referee_core import RefereeConfig
+from astop_sim.referee.core import RefereeConfig
 import numpy as np
 
 #: Reward and time comparisons: equal within this.

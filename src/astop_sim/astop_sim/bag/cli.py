@@ -61,9 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ('record', 'play'):
         if argv[0] == 'record':
-            from astop_sim.recorder import main as record_main
+            from astop_sim.bag.recorder import main as record_main
             return record_main(['bag record'] + argv[1:])
-        from astop_sim.replay import main as play_main
+        from astop_sim.bag.replay import main as play_main
         return play_main(['bag play'] + argv[1:])
     parser = ArgumentParser(prog='bag', description=__doc__.strip().split('\n')[0])
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)

@@ -22,7 +22,7 @@ from astop_policy.rosutil import TRIAL_RESULT_TOPIC, TRIAL_TOPIC
 from astop_sim.bag.errors import BagError
 from astop_sim.bag.storage import open_bag, read_messages, resolve_bag, STORAGE_SUFFIXES
 from astop_sim.bag.typestore import decoder_store
-from astop_sim.referee_core import OUTCOMES
+from astop_sim.referee.core import OUTCOMES
 import numpy as np
 
 #: Time stamps below this (about three years after the epoch) are shown as sim time.

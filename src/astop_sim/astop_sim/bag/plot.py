@@ -21,7 +21,7 @@ from astop_sim.bag.errors import BagError
 from astop_sim.bag.info import find_trials, graph_for, TrialSpan
 from astop_sim.bag.storage import open_bag, read_messages
 from astop_sim.bag.typestore import decoder_store
-from astop_sim.referee_core import keepout_inside, RefereeConfig
+from astop_sim.referee.core import keepout_inside, RefereeConfig
 import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure

@@ -21,7 +21,7 @@ import re
 from typing import Any, Iterable, Sequence
 
 from astop_policy.core.graph import Graph
-from astop_sim.colours import DRONE_COLOURS, value_colour
+from astop_sim.world.colours import DRONE_COLOURS, value_colour
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

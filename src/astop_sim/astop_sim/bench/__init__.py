@@ -1,0 +1,1 @@
+"""Benchmarks: ``ros2 run astop_sim bench physics|world|trials|soak|bag``."""

@@ -1,0 +1,1 @@
+"""The referee: its ROS-free scoring core and its node."""

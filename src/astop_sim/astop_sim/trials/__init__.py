@@ -1,0 +1,1 @@
+"""Cross-play trials: the runner, process supervision, server probing, stress."""

@@ -1,0 +1,882 @@
+"""
+``ros2 run astop_sim world``: a Crazyswarm2 server (``crazyflie_server``) backed by PyBullet.
+
+It serves the robots of a fleet in Crazyswarm2's ``crazyflies.yaml`` format, passed as
+Crazyswarm2's launch passes it (the file's keys as parameters: ``robots.<name>.uri``,
+``robots.<name>.initial_position``, ...; e.g. ``--params-file`` of a file made by
+:func:`astop_sim.world.fleet.params_file`), or as a file (``crazyflies_yaml``), or, by
+default, made from the graph: one robot per seat, ``cf0``, ``cf1``, ... at the graph's start
+nodes. Every robot must start on a start node of the graph.
+
+Per robot ``<name>`` and once for all robots under ``all/`` (crazyflie_interfaces, as the real
+server): the services ``takeoff``, ``land``, ``go_to``, ``upload_trajectory``,
+``start_trajectory``, ``notify_setpoints_stop``, ``arm`` and ``emergency`` (std_srvs/Empty);
+the subscriptions ``cmd_position`` (Position; yaw in degrees, as the firmware takes it) and
+``cmd_full_state`` (FullState). The firmware's command layer, planner and commander watchdog
+are :mod:`astop_sim.physics.commander`; a call that cannot be honoured is logged as an error and
+changes nothing. Each robot's ``<name>.params.hlCommander.groupmask`` parameter is its group
+mask, as on a real Crazyflie.
+
+It publishes, in sim time: ``/clock``; ``<name>/pose`` (geometry_msgs/PoseStamped, frame
+``world``, reliable, depth 10); ``<name>/status`` (crazyflie_interfaces/Status, the supervisor
+bits set from the simulation); ``/poses`` (motion_capture_tracking_interfaces/NamedPoseArray,
+sensor-data QoS, the motion-capture stream, with optional noise); ``/tf`` (``world`` ->
+``<name>``); and, as sim-only extras, drone-drone contacts on ``/contacts``, the scene on
+``/markers`` and ``/drone_markers``, what bears on a trial's validity on ``/sim_events``
+(a late client held for or given up on, the commander watchdog firing, stale or foreign
+setpoints dropped, resets), and the ``/reset_world`` service.
+
+In a session (a non-empty ``session_id``, as the cross-play runner starts it) it serves only
+the session: ``<name>/cmd_position`` and ``<name>/cmd_full_state`` are taken only from the node
+named ``<name>`` (the session's drone; :mod:`astop_policy.sources`), ``/reset_world`` only for
+the session's id, and the parameters that affect the trials (``real_time_factor``, the mocap
+noise) are read-only.
+
+Bad start-up input (a fleet that does not match the graph, an invalid fleet file, an unknown
+parameter) stops the node with one clear message (exit code 2).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from typing import Any, Callable
+
+from astop_interfaces.msg import Contact, FlightStatus, SimEvent
+from astop_interfaces.srv import ResetWorld
+from astop_policy.core.errors import ConfigError
+from astop_policy.core.graph import load_graph
+from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARKERS_TOPIC,
+                                  drone_topic, EVENT_QOS, FLIGHT_QOS, FRAME_ID, is_shutdown_race,
+                                  LATCHED_QOS, MARKERS_TOPIC, node_main, Param,
+                                  parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
+                                  refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
+                                  SESSION_PARAM, SETPOINT_QOS, SIM_EVENTS_TOPIC, STATUS_PERIOD,
+                                  STATUS_QOS, TF_QOS, TF_TOPIC)
+from astop_policy.sources import Inputs
+from astop_sim.physics.commander import (ALL_GROUPS, Commander, CommanderConfig, in_group,
+                                         LAND, LEVEL, OFF, SETPOINT)
+from astop_sim.physics.errors import CommandRefused, PhysicsError
+from astop_sim.physics.geofence import check_setpoint
+from astop_sim.physics.planner import Piece
+from astop_sim.physics.world import EdgeMarker, LocationMarker, World, WorldConfig
+from astop_sim.world.arena import world_setup
+from astop_sim.world.colours import DRONE_COLOURS, value_colour
+from astop_sim.world.fleet import (fleet_for_graph, fleet_from_dict, fleet_from_parameters,
+                                   FLEET_KEYS, load_fleet, SERVER_KEYS, SERVER_NODE)
+from astop_sim.world.wire import CdrTemplate
+from builtin_interfaces.msg import Duration, Time
+from crazyflie_interfaces.msg import FullState, Position, Status
+from crazyflie_interfaces.srv import (Arm, GoTo, Land, NotifySetpointsStop, StartTrajectory,
+                                      Takeoff, UploadTrajectory)
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
+from motion_capture_tracking_interfaces.msg import NamedPose, NamedPoseArray
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Empty
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker, MarkerArray
+
+PARAMS = (
+    Param('graph', 'fig3', 'Graph file or shipped graph name', read_only=True),
+    Param('crazyflies_yaml', '', 'Fleet file in crazyflies.yaml format (default: the fleet '
+          "parameters robots.* as Crazyswarm2's launch passes them, else one robot per seat "
+          'of the graph)', read_only=True),
+    Param('physics_rate', 240.0, 'Physics rate, Hz', read_only=True, low=60.0, high=2000.0),
+    Param('position_rate', 100.0, 'Onboard position-control rate, Hz', read_only=True,
+          low=10.0, high=2000.0),
+    Param('pose_rate', 100.0, 'Rate of /clock, /poses and /tf, Hz of sim time',
+          read_only=True, low=1.0, high=1000.0),
+    Param('robot_pose_rate', 50.0, 'Rate of every <name>/pose, Hz of sim time (at most '
+          'pose_rate; a real server logs it at 10 Hz)', read_only=True, low=1.0, high=1000.0),
+    Param('status_rate', 10.0, 'Rate of every <name>/status, Hz of sim time', read_only=True,
+          low=0.1, high=100.0),
+    Param('publish_tf', True, 'Publish /tf (world -> <name>)', read_only=True),
+    Param('publish_poses', True, 'Publish the motion-capture stream /poses', read_only=True),
+    Param('real_time_factor', 1.0, 'Sim seconds per wall second; 0 runs as fast as possible',
+          low=0.0, high=1000.0, fixed=True),
+    Param('mocap_noise', 0.0005, 'Std of the position noise of the mocap stream, m', low=0.0,
+          high=0.1, fixed=True),
+    Param('mocap_noise_rot', 0.001, 'Std of the rotation noise of the mocap stream, rad',
+          low=0.0, high=0.5, fixed=True),
+    Param('seed', 0, 'Seed of the mocap noise', read_only=True, low=0),
+    Param('geofence_margin', 1.0, 'Geofence: the graph bounding box grown by this, m',
+          read_only=True, low=0.1, high=100.0),
+    Param('geofence_height', 2.5, 'Geofence ceiling, m', read_only=True, low=0.5, high=100.0),
+    Param('scene_rate', 0.5, 'Rate at which the graph on /markers is published again, Hz of sim '
+          'time, so that a late subscriber with volatile durability (RViz by default) sees it '
+          'too; 0: only once at start-up (it is latched)', low=0.0, high=10.0),
+    Param('marker_rate', 5.0, 'Rate of /drone_markers (drones, trails), Hz of sim time; 0: off',
+          low=0.0, high=100.0),
+    Param('max_client_lag', 0.2, 'A robot flown by a low-level stream whose last setpoint is '
+          'older than this (s of sim time), or whose client flies a trial and sent its last '
+          'flight status (/<name>/flight) more than this after the next was due, holds the '
+          'simulation until it arrives (at most client_wait), so that a client slowed by the '
+          'machine is not outrun by a simulation faster than real time; 0: never wait',
+          read_only=True, low=0.0, high=10.0),
+    Param('client_wait', 1.0, 'Longest wall time the simulation holds for one late client, s',
+          read_only=True, low=0.0, high=60.0),
+    Param('commander_watchdog', True, "Emulate the firmware's commander watchdog: low-level "
+          'setpoints that stop without notify_setpoints_stop level the drone off after 0.5 s '
+          'and cut its motors after 2 s', read_only=True),
+    SESSION_PARAM,
+)
+
+#: A pair touching again sooner than this after its last touch is the same contact, s.
+CONTACT_GAP = 0.25
+#: While holding for a late client, the setpoints are taken this often, wall s.
+HOLD_POLL = 0.001
+#: Battery voltage reported in every status, V (the battery is not modelled).
+NOMINAL_BATTERY = 3.9
+#: The robot's own group mask parameter, as the real server declares it from the firmware.
+GROUPMASK = 'params.hlCommander.groupmask'
+#: A drone tilted more than this is tumbled, rad (the firmware's supervisor).
+TUMBLE_TILT = math.radians(60.0)
+#: The high-level services, per robot and under all/.
+HL_SERVICES = ('takeoff', 'land', 'go_to', 'upload_trajectory', 'start_trajectory',
+               'notify_setpoints_stop', 'arm', 'emergency')
+
+
+def _stamp(seconds: float) -> Time:
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+
+def _seconds(d: Duration) -> float:
+    return d.sec + d.nanosec * 1e-9
+
+
+def _yaw(q: Any) -> float:  # noqa: ANN401
+    """Yaw of a geometry_msgs Quaternion (x, y, z, w), rad."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _fleet(node: Node, p: dict, graph: Any) -> tuple[list, str]:  # noqa: ANN401
+    """Return the fleet of the server and where it came from."""
+    overrides = parameter_overrides(node)
+    from_params = fleet_from_parameters({k: v.value for k, v in overrides.items()})
+    if p['crazyflies_yaml']:
+        if from_params is not None:
+            raise ConfigError('parameter crazyflies_yaml: give the fleet either as a file or as '
+                              'robots.* parameters, not both')
+        return load_fleet(p['crazyflies_yaml']), p['crazyflies_yaml']
+    if from_params is not None:
+        return from_params, 'the robots.* parameters'
+    return (fleet_from_dict(fleet_for_graph(graph), f"graph '{graph.name}'"),
+            f"the start nodes of graph '{graph.name}'")
+
+
+class WorldNode(Node):
+    """A Crazyswarm2 server over a :class:`~astop_sim.physics.world.World`."""
+
+    def __init__(self, **kwargs: Any) -> None:  # noqa: ANN401
+        super().__init__(SERVER_NODE, **kwargs)
+        self.p = p = declare_parameters(self, PARAMS, more_to_come=True)
+        self.graph = load_graph(p['graph'])
+        robots, source = _fleet(self, p, self.graph)
+        specs, fence, seats = world_setup(self.graph, robots, p['geofence_margin'],
+                                          p['geofence_height'])
+        self.fence = fence
+        config = WorldConfig(physics_rate_hz=p['physics_rate'],
+                             position_rate_hz=p['position_rate'], geofence=fence)
+        try:
+            self.world = World(config, specs)
+        except PhysicsError as exc:
+            raise ConfigError(str(exc)) from None
+        self.names = list(self.world.names)
+        n = len(self.names)
+        self.commander = Commander(n, CommanderConfig(watchdog=p['commander_watchdog'],
+                                                      fence=fence))
+        self._declare_fleet(robots)
+        self.group_masks = [0] * n
+        for i, name in enumerate(self.names):
+            param = f'{name}.{GROUPMASK}'
+            self.declare_parameter(param, 0, ParameterDescriptor(
+                description=f'Group mask of {name} (hlCommander.groupmask): high-level commands'
+                ' with a non-zero group_mask reach it when the masks share a bit'))
+            self.group_masks[i] = self._groupmask_value(param)
+        self.add_on_set_parameters_callback(self._on_set_groupmask)
+        refuse_unknown_parameters(self)  # now that the fleet's parameters are declared
+        self.rng = np.random.default_rng(p['seed'])
+        self.lock = threading.Lock()
+        self.pending_ll: dict[int, tuple] = {}
+        self.pending_calls: list[tuple[str, str, int, Callable[[float, int], None]]] = []
+        self.pending_reset: list[list[int]] = []
+        self.reset_done = threading.Condition(self.lock)
+        self.arrived = threading.Condition(self.lock)
+        self.waived = [False] * n
+        self.holds = 0
+        self.held_wall = 0.0
+        self.rejected = [0] * n
+        self._yaws = np.zeros(n)
+        self.stale = [0] * n
+        self.cutoff = [0.0] * n
+        self.pose_period = 1.0 / p['pose_rate']
+        self.robot_pose_every = max(1, int(round(p['pose_rate'] / p['robot_pose_rate'])))
+        self.status_period = 1.0 / p['status_rate']
+        self.physics_dt = 1.0 / p['physics_rate']
+        self.frames = 0
+        self.trails: list[list[Point]] = [[] for _ in self.names]
+        self.last_touch: dict[tuple[str, ...], float] = {}
+
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.poses_pub = (self.create_publisher(NamedPoseArray, POSES_TOPIC, POSE_QOS)
+                          if p['publish_poses'] else None)
+        self.tf_pub = self.create_publisher(TFMessage, TF_TOPIC, TF_QOS) if p['publish_tf'] \
+            else None
+        self.pose_pubs = [self.create_publisher(PoseStamped, drone_topic(n, 'pose'),
+                                                ROBOT_POSE_QOS) for n in self.names]
+        self.status_pubs = [self.create_publisher(Status, drone_topic(n, 'status'), STATUS_QOS)
+                            for n in self.names]
+        self.contact_pub = self.create_publisher(Contact, CONTACTS_TOPIC, EVENT_QOS)
+        self.event_pub = self.create_publisher(SimEvent, SIM_EVENTS_TOPIC, EVENT_QOS)
+        self.session = p['session_id']
+        self.marker_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED_QOS)
+        self.drone_marker_pub = self.create_publisher(MarkerArray, DRONE_MARKERS_TOPIC,
+                                                      LATCHED_QOS)
+        self.drone_markers = self._drone_markers()
+        # What the robots' clients send is taken by the physics loop itself (take_setpoints);
+        # in a session, only from the robot's own client.
+        self.client_inputs = Inputs(self)
+        self.setpoint_subs = []
+        self.flight: list[tuple[float, bool] | None] = [None] * n
+        self.statuses = [0] * n
+        for i, name in enumerate(self.names):
+            clients = [name] if self.session else None
+            add = self.client_inputs.add
+            self.setpoint_subs.append((i, [
+                add(Position, drone_topic(name, 'cmd_position'), SETPOINT_QOS,
+                    lambda msg, i=i: self.on_position(i, msg), clients),
+                add(FullState, drone_topic(name, 'cmd_full_state'), SETPOINT_QOS,
+                    lambda msg, i=i: self.on_full_state(i, msg), clients)]))
+            add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
+                lambda msg, i=i: self.on_flight(i, msg), clients)
+        self.foreign = [0] * n
+        self.stale_reported = [0] * n
+        for prefix, indices in [(name, [i]) for i, name in enumerate(self.names)] + [
+                ('all', list(range(n)))]:
+            self._serve(prefix, indices)
+        self.create_service(ResetWorld, RESET_SERVICE, self.on_reset)
+        self._add_scene_markers()
+        self._templates()
+        self._status = [Status() for _ in self.names]
+        for s, name in zip(self._status, self.names):
+            s.header.frame_id = name
+            s.battery_voltage = NOMINAL_BATTERY
+            s.pm_state = Status.PM_STATE_BATTERY
+        self.get_logger().info(
+            f"{SERVER_NODE} (PyBullet): graph '{self.graph.name}', robots from {source}: "
+            + ', '.join(f'{s.name}@({s.x:g}, {s.y:g}) seat {seats[s.name]}' for s in specs)
+            + f", {p['physics_rate']:g} Hz physics, {p['pose_rate']:g} Hz poses, real-time "
+            f"factor {p['real_time_factor']:g}, commander watchdog "
+            f"{'on' if p['commander_watchdog'] else 'off'}")
+
+    def destroy_node(self) -> None:
+        """Close the physics client and the setpoint subscriptions, then destroy the node."""
+        self.world.close()
+        self.client_inputs.destroy()
+        super().destroy_node()
+
+    def _event(self, kind: int, robot: str = '', count: int = 0, held: float = 0.0) -> None:
+        """Publish a SimEvent stamped with the sim time now."""
+        msg = SimEvent(session_id=self.session, kind=kind, robot=robot, count=int(count),
+                       held=float(held))
+        msg.header.stamp = _stamp(self.world.time)
+        msg.header.frame_id = FRAME_ID
+        self.event_pub.publish(msg)
+
+    def take_setpoints(self) -> None:
+        """Take the clients' setpoints and flight statuses (physics loop); report refusals."""
+        self.client_inputs.poll()
+        for i, subs in self.setpoint_subs:
+            refused = sum(s.refused for s in subs)
+            if refused > self.foreign[i]:
+                self._event(SimEvent.FOREIGN_SETPOINTS, self.names[i], refused - self.foreign[i])
+                self.foreign[i] = refused
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_fleet(self, robots: list) -> None:
+        """Declare the fleet's parameters, as Crazyswarm2's server re-declares them."""
+        overrides = parameter_overrides(self)
+        done = set()
+        for robot in robots:
+            for key, value, what in (
+                    ('uri', robot.uri, 'radio link URI'),
+                    ('initial_position', list(robot.initial_position),
+                     'start position [x, y, z], m, world frame'),
+                    ('enabled', robot.enabled, 'served when true'),
+                    ('type', robot.type, 'robot type (robot_types)')):
+                name = f'robots.{robot.name}.{key}'
+                self.declare_parameter(name, value, ParameterDescriptor(
+                    description=f'{robot.name}: {what}', read_only=True))
+                done.add(name)
+        for name, override in overrides.items():
+            if name not in done and name.split('.')[0] in FLEET_KEYS + SERVER_KEYS:
+                self.declare_parameter(name, override.value, ParameterDescriptor(
+                    description='from the fleet / server configuration', read_only=True))
+
+    def _groupmask_value(self, name: str) -> int:
+        value = self.get_parameter(name).value
+        if not (isinstance(value, int) and 0 <= value <= 255):
+            raise ConfigError(f'parameter {name} must be an integer in 0..255, got '
+                              f'{str(value)[:20]}')
+        return value
+
+    def _on_set_groupmask(self, changes: list) -> SetParametersResult:  # noqa: ANN001
+        for change in changes:
+            if change.name.endswith('.' + GROUPMASK):
+                value = change.value
+                if not (isinstance(value, int) and not isinstance(value, bool)
+                        and 0 <= value <= 255):
+                    return SetParametersResult(successful=False,
+                                               reason=f'{change.name} must be in 0..255')
+        for change in changes:
+            if change.name.endswith('.' + GROUPMASK):
+                robot = change.name[:-len(GROUPMASK) - 1]
+                if robot in self.names:
+                    self.group_masks[self.names.index(robot)] = int(change.value)
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ services (executor)
+    def _serve(self, prefix: str, indices: list[int]) -> None:
+        def handler(kind: str) -> Callable:
+            return lambda request, response: self._on_call(prefix, indices, kind, request,
+                                                           response)
+        # notify_setpoints_stop first: the executor serves ready services in creation order,
+        # and clients send it just before the land or go_to that follows it.
+        for kind, srv in (('notify_setpoints_stop', NotifySetpointsStop), ('takeoff', Takeoff),
+                          ('land', Land), ('go_to', GoTo),
+                          ('upload_trajectory', UploadTrajectory),
+                          ('start_trajectory', StartTrajectory), ('arm', Arm),
+                          ('emergency', Empty)):
+            self.create_service(srv, f'/{prefix}/{kind}', handler(kind))
+
+    def _targets(self, label: str, indices: list[int], group_mask: int) -> list[int]:
+        """Robots a call addresses: in the group; logs when none is."""
+        chosen = [i for i in indices if in_group(group_mask, self.group_masks[i])]
+        if not chosen:
+            masks = ', '.join(f'{self.names[i]}: {self.group_masks[i]}' for i in indices)
+            if len(indices) == 1:
+                self.get_logger().warning(f'{label}: group_mask {group_mask} does not address '
+                                          f'this robot (hlCommander.groupmask {masks}); ignored,'
+                                          ' as the firmware does')
+            else:
+                self.get_logger().error(f'{label}: group_mask {group_mask} addresses no robot '
+                                        f'(hlCommander.groupmask {masks})')
+        return chosen
+
+    def _on_call(self, prefix: str, indices: list[int], kind: str, request: Any,  # noqa: ANN401
+                 response: Any) -> Any:  # noqa: ANN401
+        """Queue a high-level call for the physics loop; answer at once, as the real server."""
+        label = f'/{prefix}/{kind}'
+        cmd = self.commander
+        mask = getattr(request, 'group_mask', ALL_GROUPS)
+        calls: list[tuple[int, Callable[[float, int], None]]] = []
+        if kind == 'takeoff':
+            height, duration = float(request.height), _seconds(request.duration)
+            calls = [(i, lambda now, i: cmd.takeoff(i, now, height, duration))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'land':
+            height, duration = float(request.height), _seconds(request.duration)
+            calls = [(i, lambda now, i: cmd.land(i, now, height, duration))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'go_to':
+            goal = (request.goal.x, request.goal.y, request.goal.z)
+            yaw, duration, relative = float(request.yaw), _seconds(request.duration), \
+                bool(request.relative)
+            if prefix == 'all' and not relative:
+                return self._absolute_broadcast(label, 'go_to', response)
+            calls = [(i, lambda now, i: cmd.go_to(i, now, goal, yaw, duration, relative))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'upload_trajectory':
+            try:
+                pieces = [Piece.make(p.poly_x, p.poly_y, p.poly_z, p.poly_yaw,
+                                     _seconds(p.duration)) for p in request.pieces]
+            except PhysicsError as exc:
+                self.get_logger().error(f'{label}: {exc}')
+                return response
+            tid, offset = int(request.trajectory_id), int(request.piece_offset)
+            calls = [(i, lambda now, i: cmd.upload_trajectory(i, tid, offset, pieces))
+                     for i in indices]
+        elif kind == 'start_trajectory':
+            tid, scale = int(request.trajectory_id), float(request.timescale)
+            rev, relative = bool(request.reversed), bool(request.relative)
+            if prefix == 'all' and not relative:
+                return self._absolute_broadcast(label, 'start_trajectory', response)
+            calls = [(i, lambda now, i: cmd.start_trajectory(i, now, tid, scale, rev, relative))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'notify_setpoints_stop':
+            remain = int(request.remain_valid_millisecs)
+            calls = [(i, lambda now, i: cmd.notify_setpoints_stop(i, now, remain))
+                     for i in self._targets(label, indices, mask)]
+        elif kind == 'arm':
+            on = bool(request.arm)
+            calls = [(i, lambda now, i: cmd.arm(i, on)) for i in indices]
+        elif kind == 'emergency':
+            calls = [(i, lambda now, i: cmd.emergency(i)) for i in indices]
+            self.get_logger().warning(f'{label}: emergency stop of '
+                                      f'{", ".join(self.names[i] for i in indices)}')
+        with self.lock:
+            self.pending_calls += [(f'{label} ({self.names[i]})' if prefix == 'all' else label,
+                                    kind, i, fn) for i, fn in calls]
+            self.arrived.notify_all()
+        return response
+
+    def _absolute_broadcast(self, label: str, what: str, response: Any) -> Any:  # noqa: ANN401
+        """Refuse an absolute all/ go_to or start_trajectory (Crazyswarm2 sends them relative)."""
+        self.get_logger().error(f'{label}: an absolute {what} to every robot is refused '
+                                "(Crazyswarm2's server broadcasts it relative); call each "
+                                f"robot's {what}, or set relative")
+        return response
+
+    def on_reset(self, request: ResetWorld.Request,
+                 response: ResetWorld.Response) -> ResetWorld.Response:
+        """Queue a reset for the physics loop and wait (bounded) until it is done."""
+        if self.session and request.session_id != self.session:
+            response.success = False
+            response.message = (f'this world serves session {self.session}, not '
+                                f'{request.session_id[:64]!r}')
+            self.get_logger().warning(f'{RESET_SERVICE}: refused a reset for session '
+                                      f'{request.session_id[:64]!r}')
+            return response
+        names = list(request.drones) or self.names
+        unknown = [n for n in names if n not in self.names]
+        if unknown:
+            response.success = False
+            response.message = f'unknown drone(s) {unknown[:10]}; drones are {self.names}'
+            return response
+        indices = [self.names.index(n) for n in names]
+        with self.lock:
+            self.pending_reset.append(indices)
+            for i in indices:
+                self.pending_ll.pop(i, None)
+            self.pending_calls = [c for c in self.pending_calls if c[2] not in indices]
+            done = self.reset_done.wait_for(lambda: indices not in self.pending_reset,
+                                            timeout=5.0)
+        response.success = bool(done)
+        response.message = '' if done else 'the physics loop did not run within 5 s (wall)'
+        return response
+
+    # ------------------------------------------------------------------ setpoints (executor)
+    def _setpoint(self, index: int, topic: str, stamp: Time, position: tuple, yaw: float,
+                  velocity: tuple | None = None, acceleration: tuple | None = None) -> None:
+        reason = check_setpoint(position, yaw, self.fence)
+        if reason is None and velocity is not None and not all(
+                math.isfinite(v) for v in velocity + acceleration):
+            reason = 'feed-forward not finite'
+        if reason is not None:
+            self.rejected[index] += 1
+            self.get_logger().warning(
+                f'{drone_topic(self.names[index], topic)}: setpoint rejected, {reason}; holding '
+                'the last valid setpoint', throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.pending_ll[index] = (stamp.sec + stamp.nanosec * 1e-9, position, yaw, velocity,
+                                      acceleration)
+            self.arrived.notify_all()
+
+    def on_flight(self, index: int, msg: FlightStatus) -> None:
+        """Take a client's flight status: while it flies a trial, the simulation keeps pace."""
+        if msg.session_id != self.session:
+            return
+        with self.lock:
+            self.flight[index] = (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+                                  msg.phase == FlightStatus.PHASE_DONE)
+            self.statuses[index] += 1
+            self.waived[index] = False
+            self.arrived.notify_all()
+
+    def on_position(self, index: int, msg: Position) -> None:
+        """cmd_position: a position setpoint; its yaw is in degrees, as the firmware's."""
+        self._setpoint(index, 'cmd_position', msg.header.stamp, (msg.x, msg.y, msg.z),
+                       math.radians(msg.yaw))
+
+    def on_full_state(self, index: int, msg: FullState) -> None:
+        """cmd_full_state: position and yaw with velocity and acceleration feed-forward."""
+        p, v, a = msg.pose.position, msg.twist.linear, msg.acc
+        self._setpoint(index, 'cmd_full_state', msg.header.stamp, (p.x, p.y, p.z),
+                       _yaw(msg.pose.orientation), (v.x, v.y, v.z), (a.x, a.y, a.z))
+
+    # ------------------------------------------------------------------ physics loop (main)
+    def _apply_commands(self) -> None:
+        world, cmd = self.world, self.commander
+        self.take_setpoints()
+        with self.lock:
+            for indices in self.pending_reset:
+                world.reset(indices)
+                for i in indices:
+                    cmd.reset(i)
+                    self.trails[i] = []
+                    self.cutoff[i] = world.time
+                    self.flight[i] = None
+                self._event(SimEvent.RESET, '' if len(indices) == len(self.names) else
+                            ','.join(self.names[i] for i in indices), len(indices))
+            if self.pending_reset:
+                self.pending_reset.clear()
+                self.reset_done.notify_all()
+            pending, self.pending_ll = self.pending_ll, {}
+            calls, self.pending_calls = self.pending_calls, []
+        now = world.time
+        states = world.states()
+        yaws = self._yaws
+        if calls:  # only commands start from the measured yaw
+            q = states.quaternions
+            yaws = np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]),
+                              1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+            self._yaws = yaws
+        cmd.observe(states.positions, states.velocities, yaws, world.motors_on)
+        log = self.get_logger()
+        # Setpoints first: a client sends notify_setpoints_stop after its last setpoint.
+        for i, (stamp, position, yaw, velocity, acceleration) in pending.items():
+            if 0.0 < stamp < self.cutoff[i]:
+                # Sent before this robot's last reset or notify_setpoints_stop (one radio link
+                # keeps that order; DDS topics and services may not): dropped.
+                self.stale[i] += 1
+                log.warning(f'{self.names[i]}: setpoint stamped {stamp:.3f} s, before the '
+                            f"robot's last reset or notify_setpoints_stop at "
+                            f'{self.cutoff[i]:.3f} s: dropped ({self.stale[i]} so far)',
+                            throttle_duration_sec=1.0)
+                continue
+            if cmd.blocked(i):
+                # After a reset, before the next take-off: the stream of an earlier trial.
+                self.stale[i] += 1
+                log.warning(f'{self.names[i]}: setpoint after a reset, before the next '
+                            f'take-off: dropped ({self.stale[i]} so far)',
+                            throttle_duration_sec=1.0)
+                continue
+            self.waived[i] = False
+            try:
+                cmd.low_level(i, now, position, yaw, velocity, acceleration)
+            except CommandRefused as exc:
+                log.warning(f'{drone_topic(self.names[i], "cmd_*")}: {exc}',
+                            throttle_duration_sec=1.0)
+        # A notify_setpoints_stop goes before the commands that came with it (two services
+        # are not ordered on the wire; a radio link to a real Crazyflie keeps their order).
+        calls.sort(key=lambda call: call[1] != 'notify_setpoints_stop')
+        for label, kind, i, fn in calls:
+            self.waived[i] = False
+            try:
+                fn(now, i)
+            except CommandRefused as exc:
+                log.error(f'{label}: {exc}')
+            else:
+                log.debug(f'{label}: accepted at {now:.3f} s')
+            if kind == 'notify_setpoints_stop':
+                self.cutoff[i] = now
+        for i, out in enumerate(cmd.update(now)):
+            if out is None:
+                continue
+            try:
+                if out.kind == SETPOINT:
+                    world.set_setpoint(i, out.position, out.yaw, out.velocity, out.acceleration,
+                                       land_rule=not out.planned)
+                elif out.kind == LAND:
+                    world.set_setpoint(i, (out.position[0], out.position[1], 0.0), out.yaw)
+                elif out.kind == LEVEL:
+                    world.level(i)
+                elif out.kind == OFF:
+                    world.cut_motors(i)
+            except PhysicsError as exc:
+                log.error(f'{self.names[i]}: {exc}', throttle_duration_sec=1.0)
+            if out.kind == OFF and cmd.locked(i):
+                log.warning(f'{self.names[i]}: motors off ({cmd.locked(i)})')
+            if out.kind == LEVEL or (out.kind == OFF and cmd.watchdog_fired(i)):
+                self._event(SimEvent.WATCHDOG, self.names[i])
+        for i, name in enumerate(self.names):
+            if self.stale[i] > self.stale_reported[i]:
+                self._event(SimEvent.STALE_SETPOINTS, name, self.stale[i] - self.stale_reported[i])
+                self.stale_reported[i] = self.stale[i]
+
+    def _wait_for_clients(self) -> float:
+        """
+        Hold the simulation (bounded) while a robot's client is late with what it owes.
+
+        A robot flown by a low-level stream is owed its next setpoint; after
+        notify_setpoints_stop it is owed the high-level command that must follow; a client
+        that flies a trial owes a flight status every STATUS_PERIOD. When one is
+        ``max_client_lag`` of sim time late, the simulation waits until it arrives, at most
+        ``client_wait`` of wall time; then it goes on (the robot's firmware decides), and
+        the event is published (CLIENT_LOST: the trial is invalid).
+
+        :returns: the wall time held, s.
+        """
+        lag = self.p['max_client_lag']
+        if lag <= 0:
+            return 0.0
+        now = self.world.time
+        late = {}
+        with self.lock:
+            for i in range(len(self.names)):
+                if self.waived[i]:
+                    continue
+                owed = self.commander.awaiting(i, now)
+                status = self.flight[i]
+                if owed is not None and owed[1] > lag:
+                    late[i] = owed[0]
+                elif status is not None and not status[1] and (
+                        now - status[0] > STATUS_PERIOD + lag):
+                    late[i] = 'flight status'
+            seen = list(self.statuses)
+        if not late:
+            return 0.0
+
+        def arrived() -> bool:
+            # A setpoint, any call from the robot's client (a notify, a command), a status.
+            return not rclpy.ok() or any(
+                (what == 'setpoint' and i in self.pending_ll)
+                or (what == 'flight status' and self.statuses[i] != seen[i])
+                or any(c[2] == i for c in self.pending_calls) for i, what in late.items())
+
+        start = time.monotonic()
+        deadline = start + self.p['client_wait']
+        while True:
+            self.take_setpoints()  # setpoints come only when taken; calls by the executor
+            with self.lock:
+                came = arrived()
+                left = deadline - time.monotonic()
+                if came or left <= 0:
+                    break
+                self.arrived.wait(timeout=min(left, HOLD_POLL))
+        held = time.monotonic() - start
+        self.holds += 1
+        self.held_wall += held
+        kind = SimEvent.CLIENT_LATE if came else SimEvent.CLIENT_LOST
+        for i in late:
+            self._event(kind, self.names[i], held=held)
+        if not came:
+            for i in late:
+                self.waived[i] = True
+            self.get_logger().warning(
+                ', '.join(f'{self.names[i]} (no {what})' for i, what in late.items())
+                + f': more than {lag:g} s of sim time late; held the simulation {held:.2f} s '
+                'of wall time, going on (the firmware decides)')
+        return held
+
+    def _templates(self) -> None:
+        """Pre-serialized per-frame messages (:mod:`astop_sim.world.wire`): only numbers change."""
+        axes = [f'position.{a}' for a in 'xyz'] + [f'orientation.{a}' for a in 'xyzw']
+        self._clock_t = CdrTemplate(Clock(), stamps=['clock'])
+        pose = PoseStamped()
+        pose.header.frame_id = FRAME_ID
+        self._pose_t = CdrTemplate(pose, [f'pose.{a}' for a in axes], ['header.stamp'])
+        array = NamedPoseArray(poses=[NamedPose(name=name) for name in self.names])
+        array.header.frame_id = FRAME_ID
+        self._poses_t = CdrTemplate(array, [f'poses.{i}.pose.{a}' for i in range(len(self.names))
+                                            for a in axes], ['header.stamp'])
+        tf = TFMessage(transforms=[TransformStamped(child_frame_id=n) for n in self.names])
+        for t in tf.transforms:
+            t.header.frame_id = FRAME_ID
+        tf_axes = [f'translation.{a}' for a in 'xyz'] + [f'rotation.{a}' for a in 'xyzw']
+        self._tf_t = CdrTemplate(tf, [f'transforms.{i}.transform.{a}'
+                                      for i in range(len(self.names)) for a in tf_axes],
+                                 [f'transforms.{i}.header.stamp' for i in range(len(self.names))])
+
+    def _publish_frame(self) -> None:
+        now = self.world.time
+        sec = int(math.floor(now))
+        nsec = int(round((now - sec) * 1e9)) % 1_000_000_000
+        self.clock_pub.publish(self._clock_t.write((), sec, nsec))
+        positions, quats = self.world.poses(self.p['mocap_noise'], self.p['mocap_noise_rot'],
+                                            self.rng)
+        values = np.concatenate([positions, quats], axis=1)  # x y z qx qy qz qw per robot
+        flat = values.ravel().tolist()
+        if self.frames % self.robot_pose_every == 0:
+            for i, row in enumerate(values.tolist()):
+                self.pose_pubs[i].publish(self._pose_t.write(row, sec, nsec))
+        self.frames += 1
+        if self.poses_pub is not None:
+            self.poses_pub.publish(self._poses_t.write(flat, sec, nsec))
+        if self.tf_pub is not None:
+            self.tf_pub.publish(self._tf_t.write(flat, sec, nsec))
+        for event in self.world.pop_contacts():
+            # One event per contact episode: a pair touching again within CONTACT_GAP of its
+            # last touch (resting drones jitter in and out of contact) is the same contact.
+            pair = tuple(sorted(event.names))
+            last = self.last_touch.get(pair)
+            self.last_touch[pair] = event.time
+            if last is not None and event.time - last < CONTACT_GAP:
+                continue
+            contact = Contact()
+            contact.header.stamp = _stamp(event.time)
+            contact.header.frame_id = FRAME_ID
+            contact.body_a, contact.body_b = event.names
+            contact.position = Point(x=event.position[0], y=event.position[1],
+                                     z=event.position[2])
+            contact.normal_force = float(event.normal_force)
+            self.contact_pub.publish(contact)
+
+    def _publish_status(self) -> None:
+        stamp = _stamp(self.world.time)
+        world, cmd = self.world, self.commander
+        tumbled = world.crashed
+        tilt_cos = 1.0 - 2.0 * (world.states().quaternions[:, :2] ** 2).sum(axis=1)
+        tumbled |= tilt_cos < math.cos(TUMBLE_TILT)
+        motors = world.motors_on
+        for i, msg in enumerate(self._status):
+            locked = bool(cmd.locked(i)) or bool(tumbled[i])
+            armed = cmd.armed(i) and not locked
+            bits = Status.SUPERVISOR_INFO_AUTO_ARM
+            if not locked:
+                bits |= Status.SUPERVISOR_INFO_CAN_BE_ARMED
+            if armed:
+                bits |= Status.SUPERVISOR_INFO_IS_ARMED | Status.SUPERVISOR_INFO_CAN_FLY
+            if motors[i]:
+                bits |= Status.SUPERVISOR_INFO_IS_FLYING
+            if tumbled[i]:
+                bits |= Status.SUPERVISOR_INFO_IS_TUMBLED
+            if locked:
+                bits |= Status.SUPERVISOR_INFO_IS_LOCKED
+            msg.header.stamp = stamp
+            msg.supervisor_info = bits
+            self.status_pubs[i].publish(msg)
+
+    def run(self) -> None:
+        """Step physics and publish frames until ROS shuts down."""
+        next_frame = 0.0
+        next_marker = 0.0
+        last_scene = self.world.time  # published at start-up; again every 1 / scene_rate
+        next_status = 0.0
+        wall0, sim0 = time.monotonic(), self.world.time
+        rtf_seen = None
+        while rclpy.ok():
+            rtf = float(self.p['real_time_factor'])
+            if rtf != rtf_seen:
+                wall0, sim0, rtf_seen = time.monotonic(), self.world.time, rtf
+            self._apply_commands()
+            wall0 += self._wait_for_clients()  # the real-time pacing does not catch up
+            steps = max(1, int(math.ceil((next_frame - self.world.time) / self.physics_dt
+                                         - 1e-9)))
+            self.world.step(steps)
+            if self.world.time + 1e-12 >= next_frame:
+                self._publish_frame()
+                next_frame += self.pose_period
+            if self.world.time + 1e-12 >= next_status:
+                self._publish_status()
+                next_status += self.status_period
+            rate = self.p['marker_rate']
+            if rate > 0 and self.world.time >= next_marker:
+                self._publish_drone_markers()
+                next_marker = self.world.time + 1.0 / rate
+            rate = self.p['scene_rate']
+            if rate > 0 and self.world.time >= last_scene + 1.0 / rate:
+                self.marker_pub.publish(self.scene)
+                last_scene = self.world.time
+            if rtf > 0:
+                ahead = (self.world.time - sim0) / rtf - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+
+    # ------------------------------------------------------------------ markers
+    def _add_scene_markers(self) -> None:
+        graph = self.graph
+        values = graph.values
+        low, high = float(values.min()), float(values.max())
+        markers = []
+        for e in graph.edges:
+            a, b = graph.node[e.a], graph.node[e.b]
+            markers.append(EdgeMarker((a.x, a.y), (b.x, b.y)))
+        for v, value in zip(graph.locations, values):
+            markers.append(LocationMarker(graph.node[v].x, graph.node[v].y,
+                                          value_colour(float(value), low, high)))
+        self.world.add_markers(markers)
+        self.scene = MarkerArray()
+        edges = Marker(ns='edges', id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+        edges.header.frame_id = FRAME_ID
+        edges.scale.x = 0.02
+        edges.color.r = edges.color.g = edges.color.b = 0.5
+        edges.color.a = 1.0
+        edges.pose.orientation.w = 1.0
+        for e in graph.edges:
+            for end in (e.a, e.b):
+                edges.points.append(Point(x=graph.node[end].x, y=graph.node[end].y, z=0.0))
+        self.scene.markers.append(edges)
+        for node in graph.nodes:
+            disc = Marker(ns='locations' if not node.start else 'starts', id=node.id,
+                          type=Marker.CYLINDER, action=Marker.ADD)
+            disc.header.frame_id = FRAME_ID
+            disc.pose.position = Point(x=node.x, y=node.y, z=0.002)
+            disc.pose.orientation.w = 1.0
+            disc.scale.x = disc.scale.y = 0.2286
+            disc.scale.z = 0.004
+            r, g, b, a = (value_colour(node.value, low, high) if not node.start
+                          else (0.3, 0.3, 0.3, 0.6))
+            disc.color.r, disc.color.g, disc.color.b, disc.color.a = r, g, b, a
+            label = Marker(ns='labels', id=node.id, type=Marker.TEXT_VIEW_FACING,
+                           action=Marker.ADD)
+            label.header.frame_id = FRAME_ID
+            label.pose.position = Point(x=node.x, y=node.y, z=0.15)
+            label.pose.orientation.w = 1.0
+            label.scale.z = 0.1
+            label.color.r = label.color.g = label.color.b = label.color.a = 1.0
+            label.text = (f'{node.id}' if node.start else f'{node.id}: L={node.value:g}')
+            self.scene.markers += [disc, label]
+        self.marker_pub.publish(self.scene)
+
+    def _drone_markers(self) -> MarkerArray:
+        """Build the drone and trail markers once; frames only move them."""
+        out = MarkerArray()
+        for i in range(len(self.names)):
+            r, g, b = DRONE_COLOURS[i % len(DRONE_COLOURS)]
+            body = Marker(ns='drones', id=i, type=Marker.SPHERE, action=Marker.ADD)
+            body.header.frame_id = FRAME_ID
+            body.pose.orientation.w = 1.0
+            body.scale.x = body.scale.y = 0.12
+            body.scale.z = 0.04
+            body.color.r, body.color.g, body.color.b, body.color.a = r, g, b, 1.0
+            path = Marker(ns='trails', id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
+            path.header.frame_id = FRAME_ID
+            path.pose.orientation.w = 1.0
+            path.scale.x = 0.01
+            path.color.r, path.color.g, path.color.b, path.color.a = r, g, b, 0.8
+            out.markers += [body, path]
+        return out
+
+    def _publish_drone_markers(self) -> None:
+        stamp = _stamp(self.world.time)
+        for i, pos in enumerate(self.world.states().positions.tolist()):
+            body, path = self.drone_markers.markers[2 * i:2 * i + 2]
+            body.header.stamp = path.header.stamp = stamp
+            p = body.pose.position
+            p.x, p.y, p.z = pos
+            trail = self.trails[i]
+            if not trail or math.dist((trail[-1].x, trail[-1].y, trail[-1].z), pos) > 0.02:
+                trail.append(Point(x=pos[0], y=pos[1], z=pos[2]))
+                del trail[:-500]
+            path.points = trail if len(trail) > 1 else trail * 2
+        self.drone_marker_pub.publish(self.drone_markers)
+
+
+def _spin(node: WorldNode) -> None:
+    """Callbacks in a background executor thread; physics in this one."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+
+    def spin() -> None:
+        try:
+            executor.spin()
+        except (ExternalShutdownException, RCLError, RuntimeError) as exc:
+            if not is_shutdown_race(exc) and not isinstance(exc, ExternalShutdownException):
+                raise
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        node.run()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point: serve until shut down."""
+    return node_main(SERVER_NODE, WorldNode, _spin, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

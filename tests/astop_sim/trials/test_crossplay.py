@@ -1,0 +1,144 @@
+"""The cross-play runner's schedule, output folders and command line (no processes started)."""
+
+import pathlib
+
+from astop_policy.core.errors import ConfigError
+from astop_policy.core.graph import load_graph
+from astop_sim.trials.crossplay import (arrangements, build_parser, CrossplayConfig,
+                                        DEFAULT_OUT_ROOT, main, make_output_dir, make_schedule,
+                                        pairings, run_session, session_processes, table,
+                                        what_was_kept)
+import numpy as np
+import pytest
+
+
+def test_arrangements_are_the_distinct_seat_orders():
+    assert arrangements(('SP', 'SP', 'ASTOP')) == [('ASTOP', 'SP', 'SP'), ('SP', 'ASTOP', 'SP'),
+                                                   ('SP', 'SP', 'ASTOP')]
+
+
+def test_schedule_seats_different_seeds_and_cycles_arrangements(repo_root):
+    config = CrossplayConfig(graphs=('fig5',), trials=6, policies=str(repo_root / 'policies'))
+    schedule, files = make_schedule('fig5', config, ['cf0', 'cf1', 'cf2'],
+                                    np.random.default_rng(0))
+    assert len(schedule) == 4 * 6
+    for entry in schedule:
+        seeds = [int(pid.rsplit('-s', 1)[1]) for pid in entry['policy_ids']]
+        assert len(set(seeds)) == 3
+        for pid, algorithm in zip(entry['policy_ids'], entry['arrangement']):
+            assert pid.startswith(f'fig5-{algorithm.lower()}-')
+    mixed = [e['arrangement'] for e in schedule if e['pairing'] == ['SP', 'SP', 'ASTOP']]
+    assert len({tuple(a) for a in mixed}) == 3
+    assert all(f.name.startswith('fig5-') for seat in files for f in seat)
+
+
+def test_the_paper_learners_give_the_paper_pairings_in_its_order():
+    assert pairings('fig3') == [('SP', 'SP'), ('SP', 'ASTOP'), ('ASTOP', 'ASTOP')]
+    assert pairings('fig5') == [('SP', 'SP', 'SP'), ('SP', 'SP', 'ASTOP'),
+                                ('SP', 'ASTOP', 'ASTOP'), ('ASTOP', 'ASTOP', 'ASTOP')]
+
+
+def test_vsop_pairings_are_every_multiset_of_the_drone_count():
+    assert len(pairings('fig3', ('SP', 'ASTOP', 'VSOP'))) == 6
+    assert len(pairings('fig5', ('SP', 'ASTOP', 'VSOP'))) == 10
+
+
+def test_a_schedule_with_vsop_seats_shipped_vsop_policies(repo_root):
+    config = CrossplayConfig(graphs=('fig3',), trials=2, learners=('ASTOP', 'VSOP'),
+                             policies=str(repo_root / 'policies'))
+    schedule, _ = make_schedule('fig3', config, ['cf0', 'cf1'], np.random.default_rng(0))
+    assert {tuple(e['pairing']) for e in schedule} == {
+        ('ASTOP', 'ASTOP'), ('ASTOP', 'VSOP'), ('VSOP', 'VSOP')}
+    assert any(pid.startswith('fig3-vsop-') for e in schedule for pid in e['policy_ids'])
+
+
+def test_an_unknown_learner_is_refused(capsys):
+    assert main(['--learners', 'SP,OP']) == 2
+    assert ("crossplay: error: learners must be distinct names from ('SP', 'ASTOP', 'VSOP'), "
+            "got 'SP,OP'") in capsys.readouterr().err
+
+
+def test_table_ends_with_the_label_free_optimum():
+    rows = [{'drones': ['cf0', 'cf1'], 'pairing': ['SP', 'SP'], 'normalized_reward': 1.0,
+             'game_reward_of_decisions': 1.0, 'collision_count': 0}]
+    assert table('fig3', rows, 1, ceiling=0.8).splitlines()[-1].split()[:3] == [
+        'LABEL-FREE', 'optimum', '0.800']
+
+
+def test_missing_policies_are_reported(tmp_path):
+    config = CrossplayConfig(graphs=('fig3',), trials=1, policies=str(tmp_path))
+    with pytest.raises(ConfigError, match='need policies of at least 2 seeds, found 0'):
+        make_schedule('fig3', config, ['cf0', 'cf1'], np.random.default_rng(0))
+
+
+def test_zero_trials_is_refused(capsys):
+    assert main(['--trials', '0']) == 2
+    assert 'crossplay: error: trials must be in 1..100000, got 0' in capsys.readouterr().err
+
+
+def test_table_reports_normalised_sim_and_game_rewards():
+    rows = [{'drones': ['cf0', 'cf1'], 'pairing': ['SP', 'SP'], 'normalized_reward': r,
+             'game_reward_of_decisions': r, 'collision_count': c}
+            for r, c in ((1.0, 0), (0.0, 1))]
+    text = table('fig3', rows, 2)
+    assert 'normalised' in text and '(SP, SP)' in text and '0.500 +- 0.500' in text
+
+
+def test_without_out_every_run_gets_a_new_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    first, second = make_output_dir(''), make_output_dir('')
+    assert first != second and first.parent == second.parent == pathlib.Path(DEFAULT_OUT_ROOT)
+    assert first.is_dir() and second.is_dir()
+
+
+def test_a_new_or_empty_out_is_taken(tmp_path):
+    (tmp_path / 'empty').mkdir()
+    assert make_output_dir(str(tmp_path / 'empty')) == tmp_path / 'empty'
+    assert make_output_dir(str(tmp_path / 'new' / 'run')).is_dir()
+
+
+def test_an_out_that_holds_anything_is_refused_and_left_alone(tmp_path, capsys):
+    (tmp_path / 'fig3').mkdir()
+    (tmp_path / 'fig3' / 'results.jsonl').write_text('{"trial_id": 0}\n')
+    assert main(['--graph', 'fig3', '--out', str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (
+        f'crossplay: error: {tmp_path}: exists and is not empty; a run never writes into an '
+        f'existing output folder (give a new --out, or none for a new {DEFAULT_OUT_ROOT}/'
+        '<date>-<time>)\n')
+    assert (tmp_path / 'fig3' / 'results.jsonl').read_text() == '{"trial_id": 0}\n'
+
+
+def test_a_session_refuses_an_existing_graph_folder(tmp_path):
+    (tmp_path / 'fig3').mkdir()
+    with pytest.raises(ConfigError, match='fig3: exists already; a session never writes'):
+        run_session('fig3', CrossplayConfig(graphs=('fig3',), out=str(tmp_path)))
+
+
+def test_an_unfinished_session_names_its_results_and_the_bag_to_reindex(tmp_path):
+    (tmp_path / 'results.jsonl').write_text('{"trial_id": 0}\n{"trial_id": 1}\n{"tri')
+    done, killed = tmp_path / 'bags' / 'trial_0', tmp_path / 'bags' / 'trial_1'
+    for bag in (done, killed):
+        bag.mkdir(parents=True)
+        (bag / f'{bag.name}.mcap').write_bytes(b'\x89MCAP0\r\n')
+    (done / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    assert what_was_kept(tmp_path) == [
+        f'kept 2 trial result(s) in {tmp_path / "results.jsonl"}',
+        f'the bag {killed} was not finished (its recorder was killed); recover it with: '
+        f'ros2 bag reindex {killed}']
+
+
+def test_viz_starts_the_live_view_before_the_referee(tmp_path):
+    graph = load_graph('fig3')
+    plans = []
+    for viz in (False, True):
+        out = tmp_path / str(viz)
+        out.mkdir()
+        plans.append(session_processes(graph, CrossplayConfig(viz=viz), ['cf0', 'cf1'],
+                                       [set(), set()], True, out, out / 's.yaml',
+                                       out / 'r.jsonl'))
+    assert [p.name for p in plans[0]] == ['world', 'cf0', 'cf1', 'referee']
+    assert [p.name for p in plans[1]] == ['world', 'cf0', 'cf1', 'viz', 'referee']
+    viz = plans[1][3]
+    assert (viz.package, viz.executable) == ('astop_sim', 'viz')
+    assert viz.params == {'graph': 'fig3', 'drones': ['cf0', 'cf1']}
+    assert build_parser().parse_args(['--viz']).viz and not build_parser().parse_args([]).viz

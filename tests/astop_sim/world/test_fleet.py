@@ -1,0 +1,106 @@
+"""Fleet files in crazyflies.yaml format, and the arena of a graph."""
+
+from astop_policy.core.errors import ConfigError
+from astop_policy.core.graph import load_graph
+from astop_sim.world.arena import world_setup
+from astop_sim.world.fleet import (dump_fleet, fleet_for_graph, fleet_from_dict,
+                                   fleet_from_parameters, load_fleet, params_file, Robot,
+                                   seats_of)
+import pytest
+import yaml
+
+
+@pytest.fixture(scope='module')
+def fig3():
+    return load_graph('fig3')
+
+
+def test_fleet_of_a_graph_has_one_robot_per_seat_on_its_start(fig3):
+    data = fleet_for_graph(fig3)
+    assert data['fileversion'] == 3
+    robots = fleet_from_dict(data, 'generated')
+    assert [r.name for r in robots] == ['cf0', 'cf1']
+    assert robots[1].initial_position == (fig3.node[fig3.agents[1]].x,
+                                          fig3.node[fig3.agents[1]].y, 0.0)
+    assert all(int(r.uri[-2:], 16) >= 0 for r in robots)  # crazyflie_py reads the last 2 hex
+    assert seats_of(robots, fig3) == {'cf0': 0, 'cf1': 1}
+
+
+def test_a_written_fleet_file_reads_back(tmp_path, fig3):
+    path = tmp_path / 'crazyflies.yaml'
+    path.write_text(dump_fleet(fleet_for_graph(fig3, ['alpha', 'beta'])))
+    assert [r.name for r in load_fleet(path)] == ['alpha', 'beta']
+
+
+def test_params_file_flattens_as_launch_does(fig3):
+    text = params_file(fleet_for_graph(fig3), extra={'graph': 'fig3'})
+    params = yaml.safe_load(text)['crazyflie_server']['ros__parameters']
+    flat = {'robots.cf0.uri': params['robots']['cf0']['uri'],
+            'robots.cf0.initial_position': params['robots']['cf0']['initial_position'],
+            'fileversion': params['fileversion']}
+    [robot] = fleet_from_parameters(flat)
+    assert robot.name == 'cf0' and params['graph'] == 'fig3'
+    assert '{' not in text.split('robots:')[1].split('robot_types:')[0]  # block style for rcl
+
+
+def test_no_robot_parameters_mean_no_fleet():
+    assert fleet_from_parameters({'graph': 'fig3', 'fileversion': 3}) is None
+
+
+def test_a_robot_off_every_start_node_is_refused_naming_both_positions(fig3):
+    robots = [Robot('cf0', 'radio://0/80/2M/E7E7E7E700', (0.0, 0.0, 0.0)),
+              Robot('cf1', 'radio://0/80/2M/E7E7E7E701', (3.0, 0.2, 0.0))]
+    with pytest.raises(ConfigError, match=r'robot cf1: initial_position \(3, 0.2, 0\) m is on no '
+                       r"start node of graph 'fig3'; the nearest is node 1 \(seat 1\) at "
+                       r'\(3.5, 0, 0\) m'):
+        seats_of(robots, fig3)
+
+
+def test_two_robots_on_one_start_are_refused(fig3):
+    robots = [Robot('a', 'u00', (0.0, 0.0, 0.0)), Robot('b', 'u01', (0.01, 0.0, 0.0))]
+    with pytest.raises(ConfigError, match='robots a and b both start on node 0'):
+        seats_of(robots, fig3)
+
+
+def test_a_seat_without_robot_is_refused_when_every_seat_is_needed(fig3):
+    with pytest.raises(ConfigError, match=r'no enabled robot starts on start node\(s\) \[1\]'):
+        seats_of([Robot('cf0', 'u00', (0.0, 0.0, 0.0))], fig3)
+
+
+def test_world_setup_serves_enabled_robots_on_starts(fig3):
+    robots = [Robot('cf0', 'u00', (0.0, 0.0, 0.0)),
+              Robot('cf9', 'u09', (3.5, 0.0, 0.0), enabled=False)]
+    specs, fence, seats = world_setup(fig3, robots, 1.0, 2.5)
+    assert [s.name for s in specs] == ['cf0'] and seats == {'cf0': 0}
+    assert fence.z == (0.0, 2.5) and fence.x[0] == pytest.approx(-1.0)
+
+
+@pytest.mark.parametrize('data, error', [
+    ({'robots': {}}, 'fileversion must be 1, 2 or 3, got None'),
+    ({'fileversion': 3}, 'robots must be a non-empty mapping'),
+    ({'fileversion': 3, 'robots': {'all': {'uri': 'u', 'initial_position': [0, 0, 0]}}},
+     'robots.all: a robot name is a letter'),
+    ({'fileversion': 3, 'robots': {'cf0': {'uri': 'u', 'initial_position': [0, 0]}}},
+     r'robots.cf0.initial_position must be three finite numbers'),
+    ({'fileversion': 3, 'robots': {'cf0': {'initial_position': [0, 0, 0]}}},
+     'robots.cf0.uri must be a non-empty string'),
+    ({'fileversion': 3, 'robots': {'cf0': {'uri': 'u', 'initial_position': [0, 0, 0],
+                                           'speed': 3}}}, r'robots.cf0: unknown key\(s\) speed'),
+    ({'fileversion': 3, 'robots': {'cf0': {'uri': 'u', 'initial_position': [0, 0, 0],
+                                           'type': 'cf9'}}, 'robot_types': {'cf21': {}}},
+     'robots.cf0.type must name one of robot_types'),
+])
+def test_bad_fleet_files(data, error):
+    with pytest.raises(ConfigError, match=error):
+        fleet_from_dict(data, 'f.yaml')
+
+
+def test_unreadable_fleet_file(tmp_path):
+    with pytest.raises(ConfigError, match='cannot read the fleet file'):
+        load_fleet(tmp_path / 'missing.yaml')
+
+
+@pytest.mark.parametrize('graph', ['fig3', 'fig5'])
+def test_shipped_fleet_files_stand_on_the_graphs_starts(repo_root, graph):
+    robots = load_fleet(repo_root / 'src' / 'astop_sim' / 'config' / f'crazyflies_{graph}.yaml')
+    assert seats_of(robots, load_graph(graph)) == {f'cf{k}': k for k in range(len(robots))}
