@@ -265,7 +265,17 @@ class RefereeNode(Node):
         return time.monotonic() - self.state_since
 
     def _other_session(self, topic: str, session: str) -> bool:
-        """Count and log a message of another session; return whether it is one."""
+        """
+        Count and log a message of another session; return whether it is one.
+
+        A scoring-only referee without a ``session_id`` parameter scores the session of the
+        first message that names one (a replayed bag's: its decisions may come before its
+        /trial), and from then on only that one.
+        """
+        if not self.session and session and self.p['scoring_only']:
+            self.session = session
+            self.get_logger().info(f'scoring session {session[:64]!r} (of the first message '
+                                   f'that names one, on {topic})')
         if session == self.session:
             return False
         self.refused += 1
@@ -364,13 +374,9 @@ class RefereeNode(Node):
         """
         Scoring-only mode: start scoring a trial announced by someone else.
 
-        Without a ``session_id`` parameter it scores the session of the first trial it sees
-        (a replayed bag's), and from then on only that one.
+        Without a ``session_id`` parameter it scores the session of the first message that
+        names one (:meth:`_other_session`).
         """
-        if not self.session and msg.session_id:
-            self.session = msg.session_id
-            self.get_logger().info(f'scoring session {self.session[:64]!r} (of the first /trial '
-                                   'seen)')
         if self._other_session(TRIAL_TOPIC, msg.session_id):
             return
         if self.trial is not None and msg.trial_id == self.trial.trial_id:
