@@ -206,6 +206,10 @@ def attacked(tmp_path_factory):
             wait_for(lambda: results.exists() and results.read_text().strip(), 150,
                      'the result of the attacked trial')
             wait_for(lambda: len(rogue.answers) == 4, 20, 'the answers to the rogue calls')
+            # The trial ends when the drones settle on their goals; their flights end later.
+            ends = ('land on goal', 'ended the flight where it was', 'timed out')
+            wait_for(lambda: all(any(e in group.log(d) for e in ends) for d in ('cf0', 'cf1')),
+                     30, 'the end of both flights')
             row = json.loads(results.read_text().splitlines()[0])
             logs = {name: group.log(name) for name in group.procs}
             yield {'row': row, 'rogue': rogue, 'logs': logs, 'chosen': chosen, 'graph': graph}

@@ -38,8 +38,9 @@ def test_the_drone_node_flies_in_every_command_mode(session, tmp_path, command_m
                           pose_source=pose_source)
     assert row['reached_locations'] == chosen, session.logs()
     assert row['outcomes'] == ['reached', 'reached']
-    log = session.group.log('cf0')
-    assert 'land on goal' in log and 'failed' not in log
+    # The trial ends when the drones settle on their goals; the land plan ends after that.
+    wait_for(lambda: 'land on goal' in session.group.log('cf0'), 30, "cf0's 'land on goal'")
+    assert 'failed' not in session.group.log('cf0')
     world = session.group.log('world')
     assert 'motors off' not in world and 'ERROR' not in world, world
 
