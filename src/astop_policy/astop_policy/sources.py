@@ -241,11 +241,13 @@ class SourcedSubscription:
         """
         Take every queued message; hand the trusted ones to the callback, in order.
 
-        :returns: how many were taken.
+        :returns: how many were taken, plus how many that waited for their publisher's
+            discovery were delivered or refused (0: nothing changed).
         """
         count = 0
         now = time.monotonic()
         if self.waiting:
+            before = len(self.waiting)
             still = []
             for since, data, gid in self.waiting:
                 ok = self.sources.trusted(gid)
@@ -256,6 +258,7 @@ class SourcedSubscription:
                 else:
                     still.append((since, data, gid))
             self.waiting = still
+            count = before - len(still)
         while True:
             got = self._take()
             if got is None:
@@ -307,7 +310,12 @@ class Inputs:
         return sub
 
     def poll(self) -> int:
-        """Take what every subscription has queued; return how many messages were taken."""
+        """
+        Take what every subscription has queued.
+
+        :returns: the sum of the subscriptions' :meth:`SourcedSubscription.poll` counts
+            (0: nothing was taken, delivered or refused).
+        """
         return sum(sub.poll() for sub in self.subs)
 
     @property

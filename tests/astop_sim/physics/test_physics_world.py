@@ -4,6 +4,7 @@ import math
 
 from astop_sim.physics.control import IDLE
 from astop_sim.physics.errors import PhysicsError
+from astop_sim.physics.mocap import MocapNoise
 from astop_sim.physics.world import (ContactEvent, DroneSpec, EdgeMarker, LocationMarker, World,
                                      WorldConfig)
 import numpy as np
@@ -244,8 +245,8 @@ def test_noisy_poses():
     with World(drones=[DroneSpec('a', 0.0, 0.0), DroneSpec('b', 1.0, 0.0)]) as w:
         exact = w.poses()
         np.testing.assert_allclose(exact[0], w.states().positions)
-        pos1, quat1 = w.poses(0.001, 0.01, np.random.default_rng(3))
-        pos2, quat2 = w.poses(0.001, 0.01, np.random.default_rng(3))
+        pos1, quat1 = w.poses(MocapNoise(2, 0.001, 0.01, np.random.default_rng(3)))
+        pos2, quat2 = w.poses(MocapNoise(2, 0.001, 0.01, np.random.default_rng(3)))
         np.testing.assert_array_equal(pos1, pos2)
         np.testing.assert_array_equal(quat1, quat2)
         assert 0 < np.abs(pos1 - exact[0]).max() < 0.01
@@ -255,9 +256,14 @@ def test_noisy_poses():
 
 
 def test_noise_needs_a_generator():
+    with pytest.raises(PhysicsError, match='need a numpy.random.Generator'):
+        MocapNoise(1, 0.001, 0.0)
+
+
+def test_noise_for_another_fleet_is_refused():
     with World(drones=[DroneSpec('a', 0.0, 0.0)]) as w:
-        with pytest.raises(PhysicsError, match='need a numpy.random.Generator'):
-            w.poses(0.001, 0.0)
+        with pytest.raises(PhysicsError, match='mocap noise for 2 drones, the world has 1'):
+            w.poses(MocapNoise(2, 0.001, 0.0, np.random.default_rng(0)))
 
 
 def test_markers_are_visual_only():

@@ -2,8 +2,8 @@
 ROS-free PyBullet world of Crazyflies and their vectorised onboard controller.
 
 ``crazyflie`` holds the vehicle parameters, ``control`` the onboard stack (cascaded PID-style
-controller, mixer, landing rule, tumble supervisor), ``geofence`` setpoint validation and
-``world`` the PyBullet simulation.
+controller, mixer, landing rule, tumble supervisor), ``geofence`` setpoint validation,
+``mocap`` the motion-capture noise and ``world`` the PyBullet simulation.
 """
 
 from astop_sim.physics.control import ControllerGains, FleetController

@@ -408,33 +408,41 @@ class FleetController:
         :raises PhysicsError: on a bad index or a non-finite setpoint.
         """
         i = int(self._indices(index)[0])
-        pos = np.asarray(position, dtype=float)
-        vel = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
-        acc = np.zeros(3) if acceleration is None else np.asarray(acceleration, dtype=float)
-        if (pos.shape != (3,) or not np.all(np.isfinite(pos)) or not math.isfinite(yaw)
-                or vel.shape != (3,) or acc.shape != (3,)
-                or not (np.all(np.isfinite(vel)) and np.all(np.isfinite(acc)))):
+        zero = (0.0, 0.0, 0.0)
+        try:  # plain floats: this runs at the position rate, numpy's overhead would dominate
+            pos = tuple(map(float, position))
+            vel = zero if velocity is None else tuple(map(float, velocity))
+            acc = zero if acceleration is None else tuple(map(float, acceleration))
+            yaw = float(yaw)
+        except (TypeError, ValueError):
+            pos = ()
+        if not (len(pos) == 3 and len(vel) == 3 and len(acc) == 3
+                and all(map(math.isfinite, pos + vel + acc + (yaw,)))):
             raise PhysicsError(f'setpoint of drone {i} must be 3 finite numbers, a finite yaw '
                                'and finite 3-vectors of feed-forward, got '
-                               f'{position!r}, {yaw!r}, {velocity!r}, {acceleration!r}')
+                               f'{str(position)[:60]}, {str(yaw)[:20]}, {str(velocity)[:60]}, '
+                               f'{str(acceleration)[:60]}')
         self._setpoint[i] = pos
         self._yaw_setpoint[i] = yaw
         self._target[i] = pos
         self._vel_ff[i] = vel
         self._acc_ff[i] = acc
         self._xy_on[i] = 1.0
-        was_on = bool(self._motors_on[i])
+        was_on, was_mode = bool(self._motors_on[i]), int(self._mode[i])
         if pos[2] > self.land_height or not land_rule:
-            self._mode[i] = FLYING
+            mode = FLYING
             if not was_on and not self._crashed[i]:
                 self._starting.append(i)
         else:
             self._target[i, 2] = self._rest_z
-            self._vel_ff[i] = 0.0
-            self._acc_ff[i] = 0.0
-            self._mode[i] = LANDING if was_on else LANDED
-        self._motors_on[i] = self._mode[i] != LANDED
-        self._motors_changed()
+            self._vel_ff[i] = zero
+            self._acc_ff[i] = zero
+            mode = LANDING if was_on else LANDED
+        on = mode != LANDED
+        if (on, mode) != (was_on, was_mode):  # the active set and landing flag follow these
+            self._mode[i] = mode
+            self._motors_on[i] = on
+            self._motors_changed()
 
     def level(self, index: int) -> None:
         """

@@ -34,6 +34,7 @@ from astop_sim.physics.control import ControllerGains, FleetController, MODE_NAM
 from astop_sim.physics.crazyflie import CrazyflieParams, STANDARD_GRAVITY
 from astop_sim.physics.errors import PhysicsError
 from astop_sim.physics.geofence import check_setpoint, Geofence
+from astop_sim.physics.mocap import MocapNoise
 import numpy as np
 import pybullet as pb
 
@@ -488,37 +489,20 @@ class World:
         return DroneStates(self._pos.copy(), self._quat.copy(), self._vel.copy(),
                            self._omega.copy())
 
-    def poses(self, noise_pos_std: float = 0.0, noise_rot_std: float = 0.0,
-              rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def poses(self, noise: MocapNoise | None = None) -> tuple[np.ndarray, np.ndarray]:
         """
-        Motion-capture poses: true poses with Gaussian noise.
+        Motion-capture poses: the true poses, with the noise of one frame of ``noise``.
 
-        :param noise_pos_std: standard deviation of the position noise per axis, m.
-        :param noise_rot_std: standard deviation of a small random rotation per axis (rotation
-            vector in the world frame, composed before the true orientation), rad.
-        :param rng: source of the noise; required when a standard deviation is > 0.
-        :return: positions (N, 3), m, and unit quaternions (N, 4) xyzw.
-        :raises PhysicsError: for negative deviations or noise without a generator.
+        :param noise: the stream's noise (:class:`~astop_sim.physics.mocap.MocapNoise`);
+            None gives the true poses.
+        :return: positions (N, 3), m, and unit quaternions (N, 4) xyzw; new arrays.
+        :raises PhysicsError: if ``noise`` is for another number of drones.
         """
-        if not (noise_pos_std >= 0 and noise_rot_std >= 0):
-            raise PhysicsError(f'noise standard deviations must be >= 0, got {noise_pos_std!r}, '
-                               f'{noise_rot_std!r}')
-        pos, quat = self._pos.copy(), self._quat.copy()
-        if noise_pos_std == 0 and noise_rot_std == 0:
-            return pos, quat
-        if not isinstance(rng, np.random.Generator):
-            raise PhysicsError('poses with noise need a numpy.random.Generator rng')
-        if noise_pos_std > 0:
-            pos += rng.normal(0.0, noise_pos_std, pos.shape)
-        if noise_rot_std > 0:
-            rotvec = rng.normal(0.0, noise_rot_std, (self.n, 3))
-            angle = np.sqrt(np.einsum('ij,ij->i', rotvec, rotvec))
-            half = angle / 2.0
-            sinc = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
-            dq = np.concatenate([rotvec * sinc[:, None], np.cos(half)[:, None]], axis=1)
-            quat = quaternion_multiply(dq, quat)
-            quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-        return pos, quat
+        if noise is None:
+            return self._pos.copy(), self._quat.copy()
+        if noise.n != self.n:
+            raise PhysicsError(f'mocap noise for {noise.n} drones, the world has {self.n}')
+        return noise.apply(self._pos, self._quat)
 
     @property
     def crashed(self) -> np.ndarray:
@@ -596,19 +580,3 @@ class World:
     def marker_ids(self) -> tuple[int, ...]:
         """Return the PyBullet body ids of all markers added so far."""
         return tuple(self._markers)
-
-
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """
-    Hamilton products ``a * b`` of quaternions (x, y, z, w), row by row.
-
-    :param a: shape (N, 4).
-    :param b: shape (N, 4).
-    :return: shape (N, 4).
-    """
-    ax, ay, az, aw = a.T
-    bx, by, bz, bw = b.T
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], axis=1)

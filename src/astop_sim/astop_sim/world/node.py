@@ -60,6 +60,7 @@ from astop_sim.physics.commander import (ALL_GROUPS, Commander, CommanderConfig,
                                          LAND, LEVEL, OFF, SETPOINT)
 from astop_sim.physics.errors import CommandRefused, PhysicsError
 from astop_sim.physics.geofence import check_setpoint
+from astop_sim.physics.mocap import MocapNoise
 from astop_sim.physics.planner import Piece
 from astop_sim.physics.world import EdgeMarker, LocationMarker, World, WorldConfig
 from astop_sim.world.arena import world_setup
@@ -204,6 +205,7 @@ class WorldNode(Node):
         self.add_on_set_parameters_callback(self._on_set_groupmask)
         refuse_unknown_parameters(self)  # now that the fleet's parameters are declared
         self.rng = np.random.default_rng(p['seed'])
+        self.mocap = MocapNoise(n, p['mocap_noise'], p['mocap_noise_rot'], self.rng)
         self.lock = threading.Lock()
         self.pending_ll: dict[int, tuple] = {}
         self.pending_calls: list[tuple[str, str, int, Callable[[float, int], None]]] = []
@@ -293,7 +295,8 @@ class WorldNode(Node):
 
     def take_setpoints(self) -> None:
         """Take the clients' setpoints and flight statuses (physics loop); report refusals."""
-        self.client_inputs.poll()
+        if not self.client_inputs.poll():
+            return
         for i, subs in self.setpoint_subs:
             refused = sum(s.refused for s in subs)
             if refused > self.foreign[i]:
@@ -682,8 +685,10 @@ class WorldNode(Node):
         sec = int(math.floor(now))
         nsec = int(round((now - sec) * 1e9)) % 1_000_000_000
         self.clock_pub.publish(self._clock_t.write((), sec, nsec))
-        positions, quats = self.world.poses(self.p['mocap_noise'], self.p['mocap_noise_rot'],
-                                            self.rng)
+        stds = (self.p['mocap_noise'], self.p['mocap_noise_rot'])
+        if self.mocap.stds != stds:  # the parameters were set
+            self.mocap = MocapNoise(len(self.names), *stds, rng=self.rng)
+        positions, quats = self.world.poses(self.mocap)
         values = np.concatenate([positions, quats], axis=1)  # x y z qx qy qz qw per robot
         flat = values.ravel().tolist()
         if self.frames % self.robot_pose_every == 0:
@@ -838,16 +843,20 @@ class WorldNode(Node):
         return out
 
     def _publish_drone_markers(self) -> None:
+        """Extend the trails; publish the drones and trails only when someone subscribes."""
+        positions = self.world.states().positions.tolist()
+        for trail, pos in zip(self.trails, positions):
+            if not trail or math.dist((trail[-1].x, trail[-1].y, trail[-1].z), pos) > 0.02:
+                trail.append(Point(x=pos[0], y=pos[1], z=pos[2]))
+                del trail[:-500]
+        if self.drone_marker_pub.get_subscription_count() == 0:
+            return  # converting 500-point trails is a tenth of the loop's time
         stamp = _stamp(self.world.time)
-        for i, pos in enumerate(self.world.states().positions.tolist()):
+        for i, (pos, trail) in enumerate(zip(positions, self.trails)):
             body, path = self.drone_markers.markers[2 * i:2 * i + 2]
             body.header.stamp = path.header.stamp = stamp
             p = body.pose.position
             p.x, p.y, p.z = pos
-            trail = self.trails[i]
-            if not trail or math.dist((trail[-1].x, trail[-1].y, trail[-1].z), pos) > 0.02:
-                trail.append(Point(x=pos[0], y=pos[1], z=pos[2]))
-                del trail[:-500]
             path.points = trail if len(trail) > 1 else trail * 2
         self.drone_marker_pub.publish(self.drone_markers)
 
