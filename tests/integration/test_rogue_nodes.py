@@ -6,7 +6,8 @@ while a rogue node in this process, which reads the session id and the trial fro
 any node on the domain can, forges what docs/security.md lists: poses (/poses, /tf,
 /<drone>/pose, stamped at the trial's timeout, putting the drones on the best joint
 location), a next trial, decisions (on /cf0/decision, naming cf1), contacts, a result,
-setpoints, parameter changes, and reset calls. Each test checks one forgery.
+setpoints, the referee's progress, parameter changes, and reset calls. Each test checks one
+forgery.
 """
 
 import itertools
@@ -22,8 +23,9 @@ from astop_policy.core.game import LocationGame
 from astop_policy.core.graph import load_graph
 from astop_policy.core.policy import load_policy
 from astop_policy.rosutil import (CONTACTS_TOPIC, EVENT_QOS, LATCHED_QOS, POSE_QOS, POSES_TOPIC,
-                                  RESULT_QOS, ROBOT_POSE_QOS, SETPOINT_QOS, TF_QOS, TF_TOPIC,
-                                  TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
+                                  PROGRESS_QOS, PROGRESS_TOPIC, RESULT_QOS, ROBOT_POSE_QOS,
+                                  SETPOINT_QOS, TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC,
+                                  TRIAL_TOPIC)
 from astop_sim.trials.processes import executable, ProcessGroup, ros_args, wait_for
 from crazyflie_interfaces.msg import Position
 import domain_coordinator
@@ -35,6 +37,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
 pytestmark = pytest.mark.integration
@@ -71,6 +74,7 @@ class Rogue:
             'contacts': n.create_publisher(Contact, CONTACTS_TOPIC, EVENT_QOS),
             'result': n.create_publisher(TrialResult, TRIAL_RESULT_TOPIC, RESULT_QOS),
             'cmd0': n.create_publisher(Position, '/cf0/cmd_position', SETPOINT_QOS),
+            'progress': n.create_publisher(Clock, PROGRESS_TOPIC, PROGRESS_QOS),
         }
         n.create_subscription(Trial, TRIAL_TOPIC, self.on_trial, LATCHED_QOS)
         self.reset = n.create_client(ResetWorld, '/reset_world')
@@ -164,6 +168,7 @@ class Rogue:
         cmd = Position(x=far.x + 3.0, y=far.y + 3.0, z=2.0)
         cmd.header.stamp = at_timeout
         self.pubs['cmd0'].publish(cmd)
+        self.pubs['progress'].publish(Clock(clock=at_timeout))  # 'the referee is caught up'
         self.sent += 1
 
     def close(self) -> None:
@@ -260,6 +265,11 @@ def test_a_forged_result_does_not_end_the_flights(attacked):
 def test_forged_setpoints_are_refused_by_the_world(attacked):
     assert "/cf0/cmd_position: refusing the messages of node 'rogue'" in attacked['logs']['world']
     assert attacked['row']['reached_locations'][0] == attacked['chosen'][0]
+
+
+def test_a_forged_referee_progress_is_refused_by_the_world(attacked):
+    assert ("/referee/progress: refusing the messages of node 'rogue'"
+            in attacked['logs']['world'])
 
 
 @pytest.mark.parametrize('node', ['referee', 'crazyflie_server', 'cf0'])

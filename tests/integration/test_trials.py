@@ -124,6 +124,10 @@ def test_drone_killed_mid_trial_is_scored_lost_and_the_next_trial_runs(session, 
     first, second = rows
     assert first['outcomes'][0] == 'reached'
     assert first['outcomes'][1] == 'timed_out'
+    # Not a coordination failure: the trials are invalid, for the participant that died.
+    assert not first['valid'] and any('cf1' in r for r in first['invalid_reasons'])
+    assert not second['valid'] and any(r.startswith('no_decision: cf1')
+                                       for r in second['invalid_reasons'])
     assert second['outcomes'] == ['reached', 'no_decision']
     assert second['normalized_reward'] == 0.0
     assert second['duration'] == pytest.approx(12.0, abs=0.2)

@@ -44,6 +44,9 @@ DRONE_MARKERS_TOPIC = '/drone_markers'
 RESET_SERVICE = '/reset_world'
 TF_TOPIC = '/tf'
 CLOCK_TOPIC = '/clock'
+#: The referee's progress through the pose frames (rosgraph_msgs/Clock: the sim time of the
+#: newest frame it has taken); the world does not outrun it by more than max_client_lag.
+PROGRESS_TOPIC = '/referee/progress'
 #: Crazyswarm2's world frame (ENU, z up) of every position.
 FRAME_ID = 'world'
 #: Node names of the session's processes (the world is Crazyswarm2's server).
@@ -99,8 +102,12 @@ STATUS_QOS = ROBOT_POSE_QOS
 TF_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Subscriptions to poses that must not drop frames when the publisher bursts (the referee):
-#: best effort like the publisher, with a queue deep enough for a second of frames.
-POSE_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+#: best effort like the publisher, with a queue of 10 s of sim time of 100 Hz frames (1 s of
+#: wall time at 10x real time; the world waits for the referee's progress well before).
+POSE_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: The referee's progress: reliable, the newest only.
+PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Contacts, world events and markers: reliable, volatile.
 EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

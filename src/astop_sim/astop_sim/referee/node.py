@@ -20,6 +20,11 @@ flight statuses (``/<drone>/flight``) and the world's events (``/sim_events``) t
 ``scoring_only`` mode it announces nothing and resets nothing: it scores the trials announced
 on /trial by someone else (a bag being replayed).
 
+After each round of inputs it publishes on ``/referee/progress`` (rosgraph_msgs/Clock) the
+stamp of the newest pose frame it has taken: the PyBullet world holds its simulation while the
+referee lags more than the world's ``max_referee_lag`` behind, so that a referee slowed by a
+loaded machine does not lose frames from its queue (that trial would be invalid).
+
 It takes every input only from the publishers the session started (:mod:`astop_policy.sources`):
 poses, contacts and events from the ``world_node``, each drone's decisions and flight statuses
 from the node named like the drone, on the drone's own topic (a decision on /cf0/decision that
@@ -49,17 +54,20 @@ from astop_policy.core.policy import MAX_NAME_CHARS
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, drone_topic, EVENT_QOS,
                                   FLIGHT_QOS, follow_sim_time, FRAME_ID, LATCHED_QOS,
                                   LATCHED_SUB_QOS, node_main, node_names_ok, Param,
-                                  POSE_SUB_QOS, POSES_TOPIC, RESET_SERVICE,
+                                  POSE_SUB_QOS, POSES_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC,
+                                  RESET_SERVICE,
                                   RESULT_QOS, SERVER_NODE, SESSION_PARAM, SIM_EVENTS_TOPIC,
                                   TF_QOS, TF_TOPIC, TRIAL_RESULT_TOPIC, TRIAL_TOPIC)
 from astop_policy.sources import DISCOVERY_WAIT, Inputs, UNKNOWN_NODE
 from astop_sim.referee.core import OUTCOMES, RefereeConfig, TrialScore, TrialScorer
+from builtin_interfaces.msg import Time
 from motion_capture_tracking_interfaces.msg import NamedPoseArray
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from tf2_msgs.msg import TFMessage
 
 PARAMS = (
@@ -193,6 +201,10 @@ class RefereeNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.trial_pub = self.create_publisher(Trial, TRIAL_TOPIC, LATCHED_QOS)
         self.result_pub = self.create_publisher(TrialResult, TRIAL_RESULT_TOPIC, RESULT_QOS)
+        self.progress_pub = self.create_publisher(ClockMsg, PROGRESS_TOPIC, PROGRESS_QOS)
+        self.frame_time: Time | None = None
+        """Stamp of the newest pose frame taken."""
+        self.reported: Time | None = None
         sources = list(p['sources']) or (['replay'] if p['scoring_only'] else [])
         world = sources or [p['world_node']]
         # Taken in this order at each poll: what tells a trial is invalid before the frames
@@ -294,6 +306,9 @@ class RefereeNode(Node):
         """
         ending = self.scorer is not None and self.scorer.over()
         self.inputs.poll()
+        if self.frame_time is not self.reported:  # the world keeps pace with the frames taken
+            self.reported = self.frame_time
+            self.progress_pub.publish(ClockMsg(clock=self.frame_time))
         if ending and self.scorer is not None:
             if self.inputs.waiting:
                 # Messages sent during the trial wait for their publisher's discovery (a
@@ -392,6 +407,7 @@ class RefereeNode(Node):
 
     def on_poses(self, msg: NamedPoseArray) -> None:
         """Take a mocap frame: the latest pose of each drone in it."""
+        self.frame_time = msg.header.stamp
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         for named in msg.poses:
             p, o = named.pose.position, named.pose.orientation
@@ -407,7 +423,8 @@ class RefereeNode(Node):
             stamp = tf.header.stamp.sec + tf.header.stamp.nanosec * 1e-9
             v, r = tf.transform.translation, tf.transform.rotation
             self.latest[tf.child_frame_id] = (stamp, (v.x, v.y, v.z), (r.x, r.y, r.z, r.w))
-            t = stamp if t is None else max(t, stamp)
+            if t is None or stamp > t:
+                t, self.frame_time = stamp, tf.header.stamp
         if t is not None:
             self._frame(t)
 

@@ -24,13 +24,15 @@ sensor-data QoS, the motion-capture stream, with optional noise); ``/tf`` (``wor
 ``<name>``); and, as sim-only extras, drone-drone contacts on ``/contacts``, the scene on
 ``/markers`` and ``/drone_markers``, what bears on a trial's validity on ``/sim_events``
 (a late client held for or given up on, the commander watchdog firing, stale or foreign
-setpoints dropped, resets), and the ``/reset_world`` service.
+setpoints dropped, resets), and the ``/reset_world`` service. It subscribes to the referee's
+progress through the pose frames (``/referee/progress``) and holds the simulation, like for a
+late client, while the referee lags more than ``max_referee_lag`` behind.
 
 In a session (a non-empty ``session_id``, as the cross-play runner starts it) it serves only
 the session: ``<name>/cmd_position`` and ``<name>/cmd_full_state`` are taken only from the node
-named ``<name>`` (the session's drone; :mod:`astop_policy.sources`), ``/reset_world`` only for
-the session's id, and the parameters that affect the trials (``real_time_factor``, the mocap
-noise) are read-only.
+named ``<name>`` (the session's drone; :mod:`astop_policy.sources`), the referee's progress
+only from the node named ``referee``, ``/reset_world`` only for the session's id, and the
+parameters that affect the trials (``real_time_factor``, the mocap noise) are read-only.
 
 Bad start-up input (a fleet that does not match the graph, an invalid fleet file, an unknown
 parameter) stops the node with one clear message (exit code 2).
@@ -51,7 +53,8 @@ from astop_policy.core.graph import load_graph
 from astop_policy.rosutil import (CONTACTS_TOPIC, declare_parameters, DRONE_MARKERS_TOPIC,
                                   drone_topic, EVENT_QOS, FLIGHT_QOS, FRAME_ID, is_shutdown_race,
                                   LATCHED_QOS, MARKERS_TOPIC, node_main, Param,
-                                  parameter_overrides, POSE_QOS, POSES_TOPIC, RCLError,
+                                  parameter_overrides, POSE_QOS, POSES_TOPIC, PROGRESS_QOS,
+                                  PROGRESS_TOPIC, RCLError, REFEREE_NODE,
                                   refuse_unknown_parameters, RESET_SERVICE, ROBOT_POSE_QOS,
                                   SESSION_PARAM, SETPOINT_QOS, SIM_EVENTS_TOPIC, STATUS_PERIOD,
                                   STATUS_QOS, TF_QOS, TF_TOPIC)
@@ -121,7 +124,12 @@ PARAMS = (
           'simulation until it arrives (at most client_wait), so that a client slowed by the '
           'machine is not outrun by a simulation faster than real time; 0: never wait',
           read_only=True, low=0.0, high=10.0),
-    Param('client_wait', 1.0, 'Longest wall time the simulation holds for one late client, s',
+    Param('max_referee_lag', 2.0, 'The referee taking the pose frames more than this behind (s '
+          'of sim time, from /referee/progress) holds the simulation until it catches up (at '
+          'most client_wait), so that its frame queue (10 s of sim time) never overflows; 0: '
+          'never wait', read_only=True, low=0.0, high=9.0),
+    Param('client_wait', 3.0, 'Longest wall time the simulation holds for one late client, s '
+          '(a process of a loaded 2-core machine can be off the CPU for over a second)',
           read_only=True, low=0.0, high=60.0),
     Param('commander_watchdog', True, "Emulate the firmware's commander watchdog: low-level "
           'setpoints that stop without notify_setpoints_stop level the drone off after 0.5 s '
@@ -131,6 +139,8 @@ PARAMS = (
 
 #: A pair touching again sooner than this after its last touch is the same contact, s.
 CONTACT_GAP = 0.25
+#: The referee's key among the late clients of :meth:`WorldNode._wait_for_clients`.
+REFEREE = -1
 #: While holding for a late client, the setpoints are taken this often, wall s.
 HOLD_POLL = 0.001
 #: Battery voltage reported in every status, V (the battery is not modelled).
@@ -259,6 +269,14 @@ class WorldNode(Node):
                     lambda msg, i=i: self.on_full_state(i, msg), clients)]))
             add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
                 lambda msg, i=i: self.on_flight(i, msg), clients)
+        # The referee's progress: the sim time of the newest pose frame it has taken. The
+        # simulation does not outrun it by more than max_client_lag (its queue would drop
+        # frames, and the trial would be invalid for a gap the world never made).
+        self.referee_at: float | None = None
+        self.referee_count = 0
+        self.referee_waived = False
+        self.client_inputs.add(Clock, PROGRESS_TOPIC, PROGRESS_QOS, self.on_progress,
+                               [REFEREE_NODE] if self.session else None)
         self.foreign = [0] * n
         self.stale_reported = [0] * n
         for prefix, indices in [(name, [i]) for i, name in enumerate(self.names)] + [
@@ -495,6 +513,14 @@ class WorldNode(Node):
             self.waived[index] = False
             self.arrived.notify_all()
 
+    def on_progress(self, msg: Clock) -> None:
+        """Take the referee's progress: the sim time of the newest frame it has taken."""
+        with self.lock:
+            self.referee_at = msg.clock.sec + msg.clock.nanosec * 1e-9
+            self.referee_count += 1
+            self.referee_waived = False
+            self.arrived.notify_all()
+
     def on_position(self, index: int, msg: Position) -> None:
         """cmd_position: a position setpoint; its yaw is in degrees, as the firmware's."""
         self._setpoint(index, 'cmd_position', msg.header.stamp, (msg.x, msg.y, msg.z),
@@ -602,21 +628,28 @@ class WorldNode(Node):
 
         A robot flown by a low-level stream is owed its next setpoint; after
         notify_setpoints_stop it is owed the high-level command that must follow; a client
-        that flies a trial owes a flight status every STATUS_PERIOD. When one is
-        ``max_client_lag`` of sim time late, the simulation waits until it arrives, at most
-        ``client_wait`` of wall time; then it goes on (the robot's firmware decides), and
-        the event is published (CLIENT_LOST: the trial is invalid).
+        that flies a trial owes a flight status every STATUS_PERIOD; the referee owes its
+        progress through the pose frames (/referee/progress). When one is ``max_client_lag``
+        (the referee: ``max_referee_lag``) of sim time late, the simulation waits until it
+        arrives, at most ``client_wait`` of wall time; then it goes on (the robot's firmware
+        decides), and the event is published (CLIENT_LOST: the trial is invalid; for the
+        referee, its frame gap tells).
 
         :returns: the wall time held, s.
         """
-        lag = self.p['max_client_lag']
-        if lag <= 0:
+        lag, referee_lag = self.p['max_client_lag'], self.p['max_referee_lag']
+        if lag <= 0 and referee_lag <= 0:
             return 0.0
         now = self.world.time
-        late = {}
+        late: dict[int, str] = {}  # robot index (REFEREE: the referee) -> what it owes
         with self.lock:
+            at = self.referee_at
+            if (at is not None and not self.referee_waived and referee_lag > 0
+                    and now - at > referee_lag + self.pose_period
+                    and self.count_publishers(PROGRESS_TOPIC) > 0):
+                late[REFEREE] = 'frames taken'
             for i in range(len(self.names)):
-                if self.waived[i]:
+                if self.waived[i] or lag <= 0:
                     continue
                 owed = self.commander.awaiting(i, now)
                 status = self.flight[i]
@@ -626,6 +659,7 @@ class WorldNode(Node):
                         now - status[0] > STATUS_PERIOD + lag):
                     late[i] = 'flight status'
             seen = list(self.statuses)
+            seen_referee = self.referee_count
         if not late:
             return 0.0
 
@@ -634,6 +668,7 @@ class WorldNode(Node):
             return not rclpy.ok() or any(
                 (what == 'setpoint' and i in self.pending_ll)
                 or (what == 'flight status' and self.statuses[i] != seen[i])
+                or (what == 'frames taken' and self.referee_count != seen_referee)
                 or any(c[2] == i for c in self.pending_calls) for i, what in late.items())
 
         start = time.monotonic()
@@ -650,15 +685,21 @@ class WorldNode(Node):
         self.holds += 1
         self.held_wall += held
         kind = SimEvent.CLIENT_LATE if came else SimEvent.CLIENT_LOST
+        names = {i: REFEREE_NODE if i == REFEREE else self.names[i] for i in late}
         for i in late:
-            self._event(kind, self.names[i], held=held)
+            self._event(kind, names[i], held=held)
         if not came:
             for i in late:
-                self.waived[i] = True
+                if i == REFEREE:
+                    self.referee_waived = True
+                else:
+                    self.waived[i] = True
             self.get_logger().warning(
-                ', '.join(f'{self.names[i]} (no {what})' for i, what in late.items())
-                + f': more than {lag:g} s of sim time late; held the simulation {held:.2f} s '
-                'of wall time, going on (the firmware decides)')
+                ', '.join(f'{names[i]} (no {what}, more than '
+                          f'{referee_lag if i == REFEREE else lag:g} s of sim time late)'
+                          for i, what in late.items())
+                + f': held the simulation {held:.2f} s of wall time, going on (the firmware '
+                'decides)')
         return held
 
     def _templates(self) -> None:
