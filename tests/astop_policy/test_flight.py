@@ -3,7 +3,8 @@
 import math
 
 from astop_policy.core.errors import ConfigError
-from astop_policy.flight import FlightConfig, LAND_HEIGHT, Mission, PEAK_OVER_MEAN
+from astop_policy.flight import (FlightConfig, IDLE_MARGIN, LAND_HEIGHT, Mission,
+                                 PEAK_OVER_MEAN, TAKEOFF_RETRY, TAKEOFF_TRIES)
 import pytest
 
 
@@ -109,6 +110,44 @@ def test_hover_ends_with_notify_and_go_to_at_height():
     _fly(mission, drone)
     assert _kinds(drone.log)[-2:] == ['notify_setpoints_stop', 'go_to']
     assert drone.log[-1].position == pytest.approx((1.0, 0.0, 0.8))
+
+
+def _on_the_ground(mission, until, dt=0.05):
+    """Step a drone that never leaves the ground; return the times of its take-offs."""
+    times, t = [], 0.0
+    while t <= until:
+        if any(a.kind == 'takeoff' for a in mission.step(t, (0.0, 0.0, 0.01))):
+            times.append(t)
+        t += dt
+    return times
+
+
+def test_a_refused_take_off_is_sent_again():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig())
+    times = _on_the_ground(mission, 1.2)
+    assert times[0] == 0.0 and len(times) == 2
+    assert times[1] == pytest.approx(TAKEOFF_RETRY, abs=0.06)
+    assert mission.takeoffs == 2 and mission.phase == 'takeoff' and not mission.failed
+
+
+def test_a_take_off_is_sent_at_most_takeoff_tries_times():
+    mission = Mission((0.0, 0.0), [(1.0, 0.0)], FlightConfig(command_timeout=1.0))
+    times = _on_the_ground(mission, 60.0)
+    assert len(times) == TAKEOFF_TRIES
+    assert mission.failed == 'take-off not confirmed by the measured position'
+
+
+def test_the_next_take_off_waits_for_the_land_plan_from_the_servers_answer():
+    drone = FakeDrone()
+    mission = Mission((0.0, 0.0), [(0.5, 0.0)], FlightConfig(height=1.0))
+    t = 0.0
+    while not any(a.kind == 'land' for a in drone.log):
+        drone.apply(mission.step(t, drone.position))
+        t += 0.05
+    land = drone.log[-1]
+    assert mission.idle_at == pytest.approx(t - 0.05 + land.duration + IDLE_MARGIN)
+    mission.acknowledged(t + 3.0)  # the land call was answered 3 s later (sim time)
+    assert mission.idle_at == pytest.approx(t + 3.0 + land.duration + IDLE_MARGIN)
 
 
 def test_takeoff_must_be_confirmed_before_cruising():

@@ -349,6 +349,11 @@ class DroneNode(Node):
             if action.kind in ('position', 'full_state'):
                 self._publish(action)
             else:
+                if action.kind == 'takeoff' and mission.takeoffs > 1:
+                    self.get_logger().warning(
+                        f'trial {self.trial_id}: still on the ground after the take-off (the '
+                        'server refused it: its planner was not idle); take-off again, try '
+                        f'{mission.takeoffs}')
                 self.calls.append(action)
         self._next_call()
         self._status()

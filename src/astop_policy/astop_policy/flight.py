@@ -42,6 +42,15 @@ PEAK_OVER_MEAN = 35.0 / 16.0
 LAND_HEIGHT = 0.04
 #: Below this measured height a landing drone has touched down, m.
 TOUCHDOWN_HEIGHT = 0.06
+#: A take-off after which the drone is still on the ground this long (s of sim time, from the
+#: server's answer) was refused: the firmware's planner was not idle yet (the land plan of the
+#: flight before, on a clock the drone reads late). It is sent again, at most TAKEOFF_TRIES
+#: times in all; the firmware refuses a take-off while one runs, so a repeat is harmless.
+TAKEOFF_RETRY = 1.0
+TAKEOFF_TRIES = 5
+#: Added to the end of a land plan as the drone's clock sees it, s: the server started the plan
+#: at its own time, which the drone's clock (the latest /clock it took) shows late.
+IDLE_MARGIN = 0.2
 
 
 @dataclasses.dataclass
@@ -153,6 +162,8 @@ class Mission:
         self.failed = ''
         """Why the flight was given up ('' while it is fine)."""
         self._sent = False
+        self.takeoffs = 0
+        """Take-off commands sent (more than one: the server refused the first)."""
         self._waited: float | None = None
         """Time waited for the last command's effect (None: not waiting), s, counted from the
         steps' clamped time increments: a jump of the clock counts max_tick at most."""
@@ -224,7 +235,7 @@ class Mission:
             self.phase = 'landing'
             self._waited = 0.0
             self._land_duration = duration
-            self.idle_at = now + duration
+            self.idle_at = now + duration + IDLE_MARGIN
         else:
             if streaming:
                 out.append(Action('go_to', (here[0], here[1], cfg.height), duration=1.0))
@@ -237,10 +248,12 @@ class Mission:
 
         The wait for the command's effect (the take-off height, a waypoint, the touchdown)
         starts from here, not from when the command was made: the call may have waited for the
-        service to be discovered.
+        service to be discovered; so does the land plan the planner runs.
         """
         if self._waited is not None:
             self._waited = 0.0
+        if self.phase == 'landing':
+            self.idle_at = max(self.idle_at, now + self._land_duration + IDLE_MARGIN)
 
     def end(self) -> None:
         """
@@ -300,12 +313,18 @@ class Mission:
                 return []
             self._sent = True
             self._waited = 0.0
+            self.takeoffs += 1
             return [Action('takeoff', tuple(self.points[0]), duration=duration)]
         if self._up(position):
             self.phase = 'cruise'
             self._waited = None
             self._sent = False
             return []
+        if (self._waited >= TAKEOFF_RETRY and self.takeoffs < TAKEOFF_TRIES
+                and position is not None and position[2] <= TOUCHDOWN_HEIGHT):
+            self._waited = 0.0  # still on the ground: refused; ask again
+            self.takeoffs += 1
+            return [Action('takeoff', tuple(self.points[0]), duration=duration)]
         if self._waited > duration + cfg.command_timeout:
             self._fail('take-off not confirmed by the measured position')
             return self._stop(now, position, streaming=False)
