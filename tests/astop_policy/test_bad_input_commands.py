@@ -71,9 +71,16 @@ CASES = [
     ('game file with bad symmetries', ['train', '{d}/nf.yaml'],
      "astop: error: {d}/nf.yaml: 'symmetries' must be a list of action permutations (lists of "
      'integers)'),
-    ('output directory that is a file', ['table1', '--graphs', '1', '--cells', '2x5', '--out',
-                                         '{d}/afile'],
-     'astop: error: {d}/afile: File exists'),
+    ('output folder that is a file', ['table1', '--graphs', '1', '--cells', '2x5', '--out',
+                                      '{d}/afile'],
+     'astop: error: {d}/afile: exists and is not an empty folder; a run never writes into an '
+     'existing output folder (give a new --out, or none for a new out/table1/<date>-<time>)'),
+    ('output folder that holds files', ['reproduce', '--quick', '--out', '{d}'],
+     'astop: error: {d}: exists and is not an empty folder; a run never writes into an '
+     'existing output folder (give a new --out, or none for a new out/reproduce/<date>-<time>)'),
+    ('policy file that exists', ['train', 'fig3', '--seed', '1', '-o', '{d}/afile'],
+     'astop: error: {d}/afile: cannot create it (it exists, and an output file is never '
+     'overwritten)'),
     ('unknown command', ['tran'],
      "astop: error: argument command: invalid choice: 'tran' (choose from 'train', 'crossplay', "
      "'reproduce', 'demo', 'table1', 'verify', 'policies', 'bench') (see 'astop --help')"),

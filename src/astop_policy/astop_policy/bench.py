@@ -19,15 +19,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import pathlib
 import platform
 import statistics
 import time
 
+from astop_policy.core.errors import ConfigError
 from astop_policy.core.experiments import table1, TABLE1_CELLS, Table1Config
 from astop_policy.core.graph import graph_from_dict
 from astop_policy.core.learners import ALGORITHMS, train, TrainConfig
 from astop_policy.core.objectives import crossover_values, label_free_optimum, objective
+from astop_policy.core.outfile import new_output_dir
 from astop_policy.core.randgraph import graph_rng, random_game
 from astop_policy.core.symmetries import SymmetrySet
 from astop_policy.core.ties import tie_stats
@@ -111,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark and print its figures."""
     if getattr(args, 'paths', False):
         return run_paths()
+    out = new_output_dir(args.out, 'out/bench', ConfigError) if args.full else None
     print(f'machine: {machine()}; {load()}')
     game = random_game(5, 11, graph_rng(0, 5, 11, 0))
     budget = TrainConfig().budget(game)
@@ -158,9 +160,9 @@ def run(args: argparse.Namespace) -> int:
     kind = 'measured' if args.full else 'estimated'
     print(f'  full Table 1 wall time ({kind}): {total:.0f} s = {total / 60:.1f} min '
           f'(target: at most 60 min on 2 cores); {load()}')
-    if args.full:
+    if out is not None:
         from astop_policy.core.experiments import write_table1
 
-        files = write_table1(pathlib.Path(args.out), result)
+        files = write_table1(out, result)
         print(f'  the full run\'s Table 1: {", ".join(map(str, files))}')
     return 0

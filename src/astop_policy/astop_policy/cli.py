@@ -20,6 +20,7 @@ from typing import Any, Sequence
 
 from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, float_arg,
                                       int_arg, run_command)
+from astop_policy.core.outfile import new_output_dir, write_new
 import numpy as np
 
 DEFAULT_OUT = 'out'
@@ -214,11 +215,13 @@ def reproduce(out: pathlib.Path, quick: bool, workers: int, graphs: int | None =
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run ``astop reproduce``: the paper's game experiments."""
-    summary = reproduce(pathlib.Path(args.out), args.quick, args.workers, args.graphs,
+    out = new_output_dir(args.out, f'{DEFAULT_OUT}/{args.command}', ConfigError)
+    summary = reproduce(out, args.quick, args.workers, args.graphs,
                         not getattr(args, 'no_table1', False), getattr(args, 'scoring',
                                                                        'stated'))
     print(summary)
-    (pathlib.Path(args.out) / 'summary.txt').write_text(summary + '\n')
+    write_new(out / 'summary.txt', summary + '\n', ConfigError)
+    print(f'written into {out}')
     return 0
 
 
@@ -245,10 +248,11 @@ def cmd_table1(args: argparse.Namespace) -> int:
     config = Table1Config(graphs=args.graphs, seeds=args.seeds, cells=_cells(args.cells),
                           workers=args.workers, seed=args.seed,
                           scoring=args.scoring).validate()
+    out = new_output_dir(args.out, f'{DEFAULT_OUT}/table1', ConfigError)
     bar = _progress(config.graphs * len(config.cells), 'Table 1 graphs')
     result = table1(config, lambda cell, done: bar.update(1))
     bar.close()
-    files = write_table1(pathlib.Path(args.out), result)
+    files = write_table1(out, result)
     print(result.markdown())
     print(f'wall time {sum(result.seconds.values()):.1f} s on {config.workers} worker(s); '
           f'files {", ".join(map(str, files))}')
@@ -314,7 +318,7 @@ def write_policies(out: pathlib.Path, seeds: int = 30) -> list[pathlib.Path]:
             for result in train_pool(game, algorithm, range(seeds), TrainConfig()):
                 policy_id = f'{name}-{algorithm.lower()}-s{result.config.seed:02d}'
                 path = out / name / f'{policy_id}.json'
-                save_policy(path, result, policy_id)
+                save_policy(path, result, policy_id, replace=True)
                 written.append(path)
     return written
 
@@ -372,7 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  ('demo', 'the quick reproduction (figures, 20-graph Table 1)',
                                   cmd_demo)):
         p = sub.add_parser(name, help=helptext)
-        p.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: out)')
+        p.add_argument('--out', default='', help='output folder, new or empty (default: a '
+                       f'new {DEFAULT_OUT}/{name}/<date>-<time>)')
         p.add_argument('--workers', type=int_arg(1, MAX_WORKERS), default=2,
                        help='worker processes (default: 2)')
         if name == 'reproduce':
@@ -393,7 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='worker processes (default: 2)')
     p.add_argument('--seed', type=int_arg(0), default=0,
                    help='base seed of the graphs (default: 0)')
-    p.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: out)')
+    p.add_argument('--out', default='', help='output folder, new or empty (default: a new '
+                   f'{DEFAULT_OUT}/table1/<date>-<time>)')
     _scoring_option(p)
     p.set_defaults(func=cmd_table1)
 
@@ -412,8 +418,9 @@ def build_parser() -> argparse.ArgumentParser:
     _scoring_option(p)
     p.set_defaults(func=cmd_verify)
 
-    p = sub.add_parser('policies', help='regenerate the shipped policy files')
-    p.add_argument('--out', default='policies', help='directory (default: policies)')
+    p = sub.add_parser('policies', help='regenerate the shipped policy files (rewrites them)')
+    p.add_argument('--out', default='policies',
+                   help='directory whose policy files are rewritten (default: policies)')
     p.add_argument('--seeds', type=int_arg(1, 10_000), default=30,
                    help='seeds per learner (default: 30)')
     p.set_defaults(func=cmd_policies)
@@ -425,8 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='graphs per cell timed for the estimate (default: 12)')
     p.add_argument('--workers', type=int_arg(1, MAX_WORKERS), default=2,
                    help='worker processes (default: 2)')
-    p.add_argument('--out', default=DEFAULT_OUT,
-                   help="with --full, where to write the run's Table 1 (default: out)")
+    p.add_argument('--out', default='',
+                   help="with --full, where to write the run's Table 1: a new or empty folder "
+                   f'(default: a new {DEFAULT_OUT}/bench/<date>-<time>)')
     p.add_argument('--paths', action='store_true',
                    help='only time the shortest paths of chain graphs (1000 to 4000 locations)')
     p.set_defaults(func=cmd_bench)

@@ -2,9 +2,10 @@
 
 import json
 import os
+import pathlib
 
 from astop_policy.core.errors import AstopError
-from astop_policy.core.outfile import open_results, write_new
+from astop_policy.core.outfile import new_output_dir, open_results, write_new
 import pytest
 
 
@@ -40,3 +41,32 @@ def test_results_of_the_same_session_are_appended_to(tmp_path):
         f.write(json.dumps({'trial_id': 1, 'session_id': 'abc'}) + '\n')
     assert path.read_text().splitlines()[0] == first.strip()
     assert len(path.read_text().splitlines()) == 2
+
+
+def test_without_out_every_run_gets_a_new_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    first, second = new_output_dir('', 'out/x'), new_output_dir('', 'out/x')
+    assert first != second and first.parent == second.parent == pathlib.Path('out/x')
+    assert first.is_dir() and second.is_dir()
+
+
+def test_a_new_or_empty_out_is_taken(tmp_path):
+    (tmp_path / 'empty').mkdir()
+    assert new_output_dir(str(tmp_path / 'empty'), 'out/x') == tmp_path / 'empty'
+    assert new_output_dir(str(tmp_path / 'new' / 'run'), 'out/x').is_dir()
+
+
+def test_an_out_that_holds_a_file_is_refused_and_left_alone(tmp_path):
+    (tmp_path / 'table1.md').write_text('kept')
+    with pytest.raises(AstopError, match='exists and is not an empty folder; a run never '
+                       r'writes into an existing output folder \(give a new --out, or none for '
+                       r'a new out/x/<date>-<time>\)'):
+        new_output_dir(str(tmp_path), 'out/x')
+    assert (tmp_path / 'table1.md').read_text() == 'kept'
+
+
+def test_a_symlink_to_an_empty_folder_is_refused(tmp_path):
+    (tmp_path / 'empty').mkdir()
+    (tmp_path / 'link').symlink_to(tmp_path / 'empty')
+    with pytest.raises(AstopError, match='link: exists and is not an empty folder'):
+        new_output_dir(str(tmp_path / 'link'), 'out/x')

@@ -43,6 +43,19 @@ def test_round_trip(policy_file, fig3, astop_fig3):
     assert doc['values'][0]['class_size'] == 2
 
 
+def test_an_existing_policy_file_is_never_overwritten(policy_file, astop_fig3):
+    before = policy_file.read_bytes()
+    with pytest.raises(PolicyFileError, match='it exists, and an output file is never '
+                       'overwritten'):
+        save_policy(policy_file, astop_fig3, 'another-id')
+    assert policy_file.read_bytes() == before
+
+
+def test_replace_rewrites_a_policy_file(policy_file, astop_fig3, fig3):
+    save_policy(policy_file, astop_fig3, 'another-id', replace=True)
+    assert load_policy(policy_file, fig3).policy_id == 'another-id'
+
+
 def test_same_training_same_bytes(fig3, astop_fig3):
     again = train(fig3, TrainConfig(algorithm='ASTOP', seed=7), np.random.default_rng(7))
     assert dumps(policy_document(astop_fig3, 'x')) == dumps(policy_document(again, 'x'))

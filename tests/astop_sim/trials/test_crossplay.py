@@ -1,11 +1,10 @@
 """The cross-play runner's schedule, output folders and command line (no processes started)."""
 
-import pathlib
 
 from astop_policy.core.errors import ConfigError
 from astop_policy.core.graph import load_graph
 from astop_sim.trials.crossplay import (arrangements, build_parser, CrossplayConfig,
-                                        DEFAULT_OUT_ROOT, main, make_output_dir, make_schedule,
+                                        DEFAULT_OUT_ROOT, main, make_schedule,
                                         pairings, run_session, session_processes, table,
                                         what_was_kept)
 import numpy as np
@@ -84,27 +83,14 @@ def test_table_reports_normalised_sim_and_game_rewards():
     assert 'normalised' in text and '(SP, SP)' in text and '0.500 +- 0.500' in text
 
 
-def test_without_out_every_run_gets_a_new_folder(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    first, second = make_output_dir(''), make_output_dir('')
-    assert first != second and first.parent == second.parent == pathlib.Path(DEFAULT_OUT_ROOT)
-    assert first.is_dir() and second.is_dir()
-
-
-def test_a_new_or_empty_out_is_taken(tmp_path):
-    (tmp_path / 'empty').mkdir()
-    assert make_output_dir(str(tmp_path / 'empty')) == tmp_path / 'empty'
-    assert make_output_dir(str(tmp_path / 'new' / 'run')).is_dir()
-
-
 def test_an_out_that_holds_anything_is_refused_and_left_alone(tmp_path, capsys):
     (tmp_path / 'fig3').mkdir()
     (tmp_path / 'fig3' / 'results.jsonl').write_text('{"trial_id": 0}\n')
     assert main(['--graph', 'fig3', '--out', str(tmp_path)]) == 2
     assert capsys.readouterr().err == (
-        f'crossplay: error: {tmp_path}: exists and is not empty; a run never writes into an '
-        f'existing output folder (give a new --out, or none for a new {DEFAULT_OUT_ROOT}/'
-        '<date>-<time>)\n')
+        f'crossplay: error: {tmp_path}: exists and is not an empty folder; a run never writes '
+        f'into an existing output folder (give a new --out, or none for a new '
+        f'{DEFAULT_OUT_ROOT}/<date>-<time>)\n')
     assert (tmp_path / 'fig3' / 'results.jsonl').read_text() == '{"trial_id": 0}\n'
 
 

@@ -30,6 +30,7 @@ from astop_policy.core.game import Game, SCORING_RULES
 from astop_policy.core.learners import ALGORITHMS, train, TrainConfig, TrainResult
 from astop_policy.core.objectives import (Agreement, agreement, Ceiling, label_free_optimum,
                                           objective)
+from astop_policy.core.outfile import write_new
 from astop_policy.core.randgraph import graph_rng, random_game
 from astop_policy.core.ties import tie_stats, TieStats
 import numpy as np
@@ -385,11 +386,12 @@ def write_table1(out: pathlib.Path, result: Table1Result) -> list[pathlib.Path]:
     Write a Table 1 run's Markdown, CSV and ties CSV into ``out`` (created if missing).
 
     :returns: the files written.
+    :raises ConfigError: when one of them exists (an output file is never overwritten).
     """
     out.mkdir(parents=True, exist_ok=True)
     files = [out / 'table1.md', out / 'table1.csv', out / 'table1_ties.csv']
     for path, text in zip(files, (result.markdown(), result.csv(), result.ties_csv())):
-        path.write_text(text)
+        write_new(path, text, ConfigError)
     return files
 
 

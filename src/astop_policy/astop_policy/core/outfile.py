@@ -1,7 +1,8 @@
 """
-Output files: never overwritten, never written through a symlink.
+Output files and folders: never overwritten, never written through a symlink.
 
-A results file is appended to only by the session that wrote it.
+A results file is appended to only by the session that wrote it. A run writes into a new
+folder (:func:`new_output_dir`): one the user names must be new or empty.
 
 Every output file of a session (its results, logs, schedule, fleet files) is created with
 ``O_CREAT | O_EXCL | O_NOFOLLOW``: an existing file, or a symlink planted where it goes, is an
@@ -12,8 +13,11 @@ O_NOFOLLOW`` when it exists and every row in it is of the same session.
 
 from __future__ import annotations
 
+import datetime
+import itertools
 import json
 import os
+import pathlib
 import stat
 from typing import IO
 
@@ -102,3 +106,33 @@ def open_results(path: str | os.PathLike[str], session_id: str,
         f.close()
         raise
     return f
+
+
+def new_output_dir(out: str, default_root: str, error: type[AstopError] = AstopError
+                   ) -> pathlib.Path:
+    """
+    Create the output folder of one run and return it; a folder that holds anything is refused.
+
+    :param out: the folder; '' for a new ``<default_root>/<YYYY_MM_DD-HH_MM_SS>`` (``_2``,
+        ``_3`` ... appended when that exists), as ``ros2 bag record`` names its bags.
+    :param default_root: where the new folders of ``out=''`` go, e.g. ``'out/crossplay'``.
+    :raises error: when ``out`` exists and is not an empty directory.
+    """
+    if not out:
+        stamp = datetime.datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
+        for n in itertools.count(1):
+            path = pathlib.Path(default_root) / (stamp if n == 1 else f'{stamp}_{n}')
+            try:
+                path.mkdir(parents=True)
+            except FileExistsError:
+                continue
+            return path
+    path = pathlib.Path(out)
+    if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+        return path
+    if path.exists() or path.is_symlink():
+        raise error(f'{path}: exists and is not an empty folder; a run never writes into an '
+                    'existing output folder (give a new --out, or none for a new '
+                    f'{default_root}/<date>-<time>)')
+    path.mkdir(parents=True)
+    return path

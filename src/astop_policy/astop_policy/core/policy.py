@@ -40,6 +40,7 @@ from astop_policy.core.errors import PolicyFileError
 from astop_policy.core.game import Game, LocationGame, SCORING_RULES
 from astop_policy.core.graph import Graph, MAX_NODE_ID
 from astop_policy.core.learners import ALGORITHMS, TrainResult
+from astop_policy.core.outfile import write_new
 import numpy as np
 
 SCHEMA = 'astop-policy'
@@ -193,19 +194,29 @@ def dumps(document: dict[str, Any]) -> str:
     return json.dumps(document, indent=1, ensure_ascii=True, allow_nan=False) + '\n'
 
 
-def save_policy(path: str | os.PathLike[str], result: TrainResult, policy_id: str) -> Policy:
+def save_policy(path: str | os.PathLike[str], result: TrainResult, policy_id: str,
+                replace: bool = False) -> Policy:
     """
     Write a trained policy's file and return it as loaded back.
 
-    :raises PolicyFileError: if the file cannot be written.
+    :param replace: rewrite an existing file (``astop policies`` regenerates the shipped
+        ones); by default an existing file, or a symlink where it goes, is an error.
+    :raises PolicyFileError: if the file exists (without ``replace``) or cannot be written.
     """
     document = policy_document(result, policy_id)
     target = pathlib.Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(dumps(document))
     except OSError as exc:
-        raise PolicyFileError(f'{target}: cannot write policy file ({exc.strerror})') from None
+        raise PolicyFileError(f'{target.parent}: cannot create it ({exc.strerror})') from None
+    if replace:
+        try:
+            target.write_text(dumps(document))
+        except OSError as exc:
+            raise PolicyFileError(f'{target}: cannot write policy file ({exc.strerror})'
+                                  ) from None
+    else:
+        write_new(target, dumps(document), PolicyFileError)
     return policy_from_document(document, str(target))
 
 

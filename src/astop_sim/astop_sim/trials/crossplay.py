@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import itertools
 import json
 import math
@@ -66,7 +65,7 @@ from astop_policy.core.errors import (ArgumentParser, AstopError, ConfigError, f
 from astop_policy.core.game import load_game
 from astop_policy.core.graph import Graph, load_graph
 from astop_policy.core.objectives import label_free_optimum
-from astop_policy.core.outfile import write_new
+from astop_policy.core.outfile import new_output_dir, write_new
 from astop_policy.flight import COMMAND_MODES
 from astop_sim.trials.processes import (executable, interrupt_on_signals, Interrupted,
                                         ProcessGroup, ros_args, wait_for)
@@ -206,30 +205,12 @@ class CrossplayConfig:
 
 def make_output_dir(out: str) -> pathlib.Path:
     """
-    Create the output folder of one run and return it; a folder that holds anything is refused.
+    Create the output folder of one run (:func:`~astop_policy.core.outfile.new_output_dir`).
 
-    :param out: the folder; '' for a new ``out/crossplay/<YYYY_MM_DD-HH_MM_SS>`` (``_2``,
-        ``_3`` ... appended when that exists), as ``ros2 bag record`` names its bags.
+    :param out: the folder; '' for a new ``out/crossplay/<YYYY_MM_DD-HH_MM_SS>``.
     :raises ConfigError: when ``out`` exists and is not an empty directory.
     """
-    if not out:
-        stamp = datetime.datetime.now().strftime('%Y_%m_%d-%H_%M_%S')
-        for n in itertools.count(1):
-            path = pathlib.Path(DEFAULT_OUT_ROOT) / (stamp if n == 1 else f'{stamp}_{n}')
-            try:
-                path.mkdir(parents=True)
-            except FileExistsError:
-                continue
-            return path
-    path = pathlib.Path(out)
-    if path.is_dir() and not any(path.iterdir()):
-        return path
-    if path.exists() or path.is_symlink():
-        raise ConfigError(f'{path}: exists and is not empty; a run never writes into an existing '
-                          'output folder (give a new --out, or none for a new '
-                          f'{DEFAULT_OUT_ROOT}/<date>-<time>)')
-    path.mkdir(parents=True)
-    return path
+    return new_output_dir(out, DEFAULT_OUT_ROOT, ConfigError)
 
 
 def arrangements(pairing: Sequence[str]) -> list[tuple[str, ...]]:
