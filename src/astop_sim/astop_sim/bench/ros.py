@@ -224,8 +224,8 @@ def run_trials(args: argparse.Namespace) -> int:
 def configure_soak(parser: argparse.ArgumentParser) -> None:
     """Options of ``bench soak``."""
     parser.add_argument('--trials', type=int, default=500,
-                        help='trials in all, shared by fig3 (3 pairings) and fig5 (4 pairings) '
-                        'in proportion (default: 500)')
+                        help='trials in all, at least: as many per pairing for fig3 (3 '
+                        'pairings) and fig5 (4), rounded up (default: 500, run as 504)')
     parser.add_argument('--rtf', type=float, default=10.0,
                         help='world real-time factor (default: 10)')
     parser.add_argument('--hogs', type=int, default=2, help='CPU hog processes (default: 2)')
@@ -253,7 +253,7 @@ def run_soak(args: argparse.Namespace) -> int:
     if args.trials < 7:
         print('bench soak: --trials must be at least 7 (one per pairing)', file=sys.stderr)
         return 2
-    per_pairing = max(1, args.trials // 7)
+    per_pairing = -(-args.trials // 7)  # at least --trials in all
     print(f'machine: {machine_info()}')
     print(f'soak: {7 * per_pairing} trials ({per_pairing} per pairing; fig3 3 pairings, fig5 '
           f'4) at real-time factor {args.rtf:g}, beside {args.hogs} CPU hog(s), pauses up to '
