@@ -270,7 +270,7 @@ class WorldNode(Node):
             add(FlightStatus, drone_topic(name, 'flight'), FLIGHT_QOS,
                 lambda msg, i=i: self.on_flight(i, msg), clients)
         # The referee's progress: the sim time of the newest pose frame it has taken. The
-        # simulation does not outrun it by more than max_client_lag (its queue would drop
+        # simulation does not outrun it by more than max_referee_lag (its queue would drop
         # frames, and the trial would be invalid for a gap the world never made).
         self.referee_at: float | None = None
         self.referee_count = 0
