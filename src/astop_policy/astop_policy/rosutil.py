@@ -45,7 +45,7 @@ RESET_SERVICE = '/reset_world'
 TF_TOPIC = '/tf'
 CLOCK_TOPIC = '/clock'
 #: The referee's progress through the pose frames (rosgraph_msgs/Clock: the sim time of the
-#: newest frame it has taken); the world does not outrun it by more than max_client_lag.
+#: newest frame it has taken); the world does not outrun it by more than max_referee_lag.
 PROGRESS_TOPIC = '/referee/progress'
 #: Crazyswarm2's world frame (ENU, z up) of every position.
 FRAME_ID = 'world'
