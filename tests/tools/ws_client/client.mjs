@@ -11,7 +11,8 @@
 //
 //   node client.mjs ws://127.0.0.1:8765 [SECONDS [HOLD]]
 //
-// It stops when every channel has had a message, or SECONDS (default 5) after subscribing;
+// It stops when every channel has had a message (and the server its time, if it has the time
+// capability), or SECONDS (default 5) after subscribing;
 // with HOLD, not before HOLD seconds after subscribing (to watch a session for a while).
 // Exit code 0 when the report was printed, 1 on a connection or decoding error (on stderr).
 
@@ -84,7 +85,10 @@ function report() {
 }
 
 function done() {
-  return channels.size > 0 && [...channels.values()].every((c) => c.count > 0);
+  // A server with the time capability must also have sent its clock (it may come after the
+  // messages of the same batch).
+  const clock = times > 0 || !(serverInfo?.capabilities ?? []).includes('time');
+  return clock && channels.size > 0 && [...channels.values()].every((c) => c.count > 0);
 }
 
 const ws = new WebSocket(url, ['foxglove.sdk.v1', FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
@@ -96,7 +100,7 @@ client.on('close', () => {
   else fail('closed before any advertisement');
 });
 client.on('serverInfo', (info) => { serverInfo = info; });
-client.on('time', () => { times += 1; });
+client.on('time', () => { times += 1; if (held && done()) report(); });
 client.on('advertise', (advertised) => {
   for (const channel of advertised) {
     let decode;

@@ -252,6 +252,8 @@ class VizNode(Node):
             new, self.new_subscribers = self.new_subscribers, set()
         now = scene.now
         log_time = nanoseconds(now)
+        # The clock first, so that a client's time is current when the messages it stamps come.
+        self.server.broadcast_time(log_time)
         if ch.SCENE.topic in new:
             self.scene_channel.log(scene_update(scene.graph_entities(), now), log_time=log_time)
         latched = scene.latched()
@@ -267,7 +269,6 @@ class VizNode(Node):
         if self.drones_channel.has_sinks() and scene.drones:
             entities, deleted = scene.drone_entities()
             self.drones_channel.log(scene_update(entities, now, deleted), log_time=log_time)
-        self.server.broadcast_time(log_time)
 
 
 def main(args: list[str] | None = None) -> int:
