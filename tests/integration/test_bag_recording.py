@@ -100,6 +100,34 @@ def test_sigterm_mid_trial_leaves_a_complete_bag_that_opens(session, tmp_path):
     assert poses[-1] - trial.stamp > 1.0, 'the bag ends before the flight'
 
 
+def test_the_first_announcement_waits_for_the_recorder_and_is_recorded_when_made(
+        session, tmp_path):
+    """
+    With ``trial_subscribers`` counting a recorder, the referee announces nothing before it.
+
+    A subscriber that matches the latched /trial late gets the announcement only then, so the
+    bag would stamp it after the decisions it caused (seen under load: 3.5 s of sim time).
+    """
+    bag = tmp_path / 'bags' / 'late_recorder'
+    results = tmp_path / 'results.jsonl'
+    session.world('fig3', rtf=2.0)
+    session.drone('cf0', 0, [session.policy('fig3', 'SP', 0)])
+    session.drone('cf1', 1, [session.policy('fig3', 'ASTOP', 1)])
+    session.referee(results, graph='fig3', trials=1, trial_subscribers=3)
+    _wait_log(session, 'referee', "referee: graph 'fig3'", 60)
+    time.sleep(5.0)
+    assert 'announced' not in session.group.log('referee'), session.logs()
+    session.group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args({
+        'use_sim_time': True, 'output': str(bag), 'drones': ['cf0', 'cf1']}))
+    _wait_log(session, 'referee', 'trial 0: announced', 90)
+    session.wait_results(results, 1, 120)
+    session.group.signal('recorder', signal.SIGTERM)
+    assert session.group.wait('recorder', 20) == 0, session.group.log('recorder')
+    [stamp], [logged] = _stamps(bag, '/trial'), _log_times(bag, '/trial')
+    assert logged * 1e-9 - stamp < 0.5, (
+        f'the announcement stamped {stamp:.3f} s was recorded at {logged * 1e-9:.3f} s')
+
+
 def _offline_rows(bag):
     """
     Score the bag's trials from every recorded /tf frame with the referee's core, in bag order.
@@ -109,7 +137,10 @@ def _offline_rows(bag):
     graph = load_graph('fig3')
     game = LocationGame(graph)
     topics = ('/trial', '/tf', '/cf0/decision', '/cf1/decision', '/contacts')
-    out, scorer = [], None
+    out, scorer, trial_id = [], None, None
+    # A decision can come before its trial's announcement in bag order (another publisher):
+    # as the referee does, keep it by trial id until the trial is announced.
+    early: dict[int, list[tuple]] = {}
     with open_bag(bag) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
         store = decoder_store(conns, str(bag))
@@ -119,12 +150,19 @@ def _offline_rows(bag):
                 start = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
                 scorer = TrialScorer(game, m.trial_id, list(m.drones), list(m.seats), start,
                                      m.timeout, RefereeConfig())
+                trial_id = m.trial_id
+                for decision in early.pop(trial_id, []):
+                    scorer.decide(*decision)
+            elif conn.topic.endswith('/decision'):
+                decision = (conn.topic.split('/')[1], m.location, m.algorithm, m.policy_id)
+                if scorer is not None and m.trial_id == trial_id:
+                    scorer.decide(*decision)
+                else:
+                    early.setdefault(m.trial_id, []).append(decision)
             elif scorer is None:
                 continue
             elif conn.topic == '/contacts':
                 scorer.contact(m.body_a, m.body_b)
-            elif conn.topic.endswith('/decision'):
-                scorer.decide(m.drone, m.location, m.algorithm, m.policy_id)
             else:
                 stamp = m.transforms[0].header.stamp
                 t = stamp.sec + stamp.nanosec * 1e-9

@@ -92,6 +92,10 @@ PARAMS = (
           read_only=True),
     Param('scoring_only', False, 'Only score trials announced by someone else', read_only=True),
     Param('exit_when_done', True, 'Exit after the last trial', read_only=True),
+    Param('trial_subscribers', 0, f'Before the first announcement, wait (within '
+          f'startup_timeout) until {TRIAL_TOPIC} has at least this many subscriptions (0: one '
+          'per drone); the cross-play runner counts its recorder and viz node too, so that the '
+          'bag gets each announcement when it is made', read_only=True, low=0, high=10_000),
     Param('startup_timeout', 60.0, 'Wall time to wait for the world and the drones, s',
           low=0.0, high=3600.0),
     Param('watchdog', 20.0, 'Wall time without sim-time progress that ends a trial (invalid), '
@@ -546,19 +550,24 @@ class RefereeNode(Node):
 
     def _ready(self) -> bool:
         # Every input's publishers discovered with their node names: until then the publisher
-        # checks hold their messages (a first trial would start with poses held back).
-        missing = [d for d in self.drones
+        # checks hold their messages (a first trial would start with poses held back). And the
+        # announcement's subscribers (the drones, a recorder): a late one gets the latched
+        # announcement only when it matches, which a recorder would stamp seconds late.
+        missing = [f'drone {d}' for d in self.drones
                    if not (self._named(drone_topic(d, 'decision'))
                            and self._named(drone_topic(d, 'flight')))]
         if not self._named(self.pose_topic):
             missing.append(f'the poses ({self.pose_topic})')
+        subscribers = self.p['trial_subscribers'] or len(self.drones)
+        if self.count_subscribers(TRIAL_TOPIC) < subscribers:
+            missing.append(f'{subscribers} subscriber(s) of {TRIAL_TOPIC}')
         world = self.reset_client.service_is_ready() or not self.p['reset']
         if not missing and world and self.sim_now() > 0:
             return True
         if self._waited() > self.p['startup_timeout']:
             self.get_logger().warning(
                 f'startup: after {self.p["startup_timeout"]:g} s still waiting for '
-                + (f'drone(s) {missing} ' if missing else '')
+                + (', '.join(missing) + ' ' if missing else '')
                 + ('the world (/reset_world, /clock)' if not world or self.sim_now() <= 0
                    else '') + '; starting anyway')
             return True

@@ -373,6 +373,7 @@ def session_processes(graph: Graph, config: CrossplayConfig, drones: list[str],
         sim, **session, graph=graph_arg, drones=drones,
         schedule_file=str(schedule_file), results_file=str(results_file),
         trial_timeout=float(config.trial_timeout), bag_path=bag_path, reset=pybullet,
+        trial_subscribers=len(drones) + bool(bag_path) + bool(config.viz),
         pose_source='poses' if config.pose_source == 'pose' else 'tf')))
     return plan
 
