@@ -57,12 +57,12 @@ def _wait_log(session, name, text, timeout):
         raise AssertionError(f'{exc}\n{session.logs()}') from None
 
 
-def _crossplay(session, out, record, rtf, storage='mcap'):
+def _crossplay(session, out, record, rtf, storage='mcap', extra=()):
     """Run a one-trial-per-pairing fig3 session with the runner; return its result rows."""
     session.group.start('crossplay', [
         executable('astop_sim', 'crossplay'), '--graph', 'fig3', '--trials', '1', '--rtf',
         str(rtf), '--domain-id', str(session.domain_id), '--out', str(out), '--record', record,
-        '--storage', storage])
+        '--storage', storage, *extra])
     code = session.group.wait('crossplay', 120)
     assert code == 0, f'crossplay exited with {code}:\n{session.group.log("crossplay")[-3000:]}'
     results = out / 'fig3' / 'results.jsonl'
@@ -234,7 +234,11 @@ def test_replayed_session_reproduces_every_trial_result(session, tmp_path):
 
 def test_per_trial_recording_splits_at_announcements(session, tmp_path):
     out = tmp_path / 'xp'
-    rows = _crossplay(session, out, 'trial', rtf=3.0, storage='sqlite3')
+    # --stress without hogs or pauses: the runner re-scores every trial from its own bag.
+    rows = _crossplay(session, out, 'trial', rtf=3.0, storage='sqlite3',
+                      extra=('--stress', '--stress-hogs', '0', '--stress-pause', '0'))
+    assert ('stress: 3 valid trial(s) re-scored from the bag, 0 wrongly scored; 0 invalid '
+            '(excluded)') in session.group.log('crossplay'), session.group.log('crossplay')
     bags = out / 'fig3' / 'bags'
     assert sorted(p.name for p in bags.iterdir()) == ['trial_0', 'trial_1', 'trial_2',
                                                       'trial_pre']

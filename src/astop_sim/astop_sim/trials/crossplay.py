@@ -519,7 +519,11 @@ def run_session(graph_name: str, config: CrossplayConfig, log=print,  # noqa: AN
     if config.stress:
         from astop_sim.bag.check import check_bag
 
-        stats.checks = check_bag(bag_path)
+        # One bag per session, or per trial: the bag each result names (the referee replaced
+        # '{trial_id}'), each once, in trial order.
+        bags = ([bag_path] if config.record == 'session'
+                else list(dict.fromkeys(row['bag'] for row in rows if row.get('bag'))))
+        stats.checks = [check for bag in bags for check in check_bag(bag)]
     return rows
 
 
