@@ -41,8 +41,8 @@ simulation stalled: docs/referee.md) is left out of the tables and counted besid
 runner then exits with code 3 (:data:`EXIT_INVALID`).
 
 ``--stress`` runs the trials beside CPU hogs and random SIGSTOP/SIGCONT pauses of the
-session's nodes (:mod:`astop_sim.trials.stress`), records the session, and re-scores every
-valid trial from the bag, independently of the referee (:mod:`astop_sim.bag.check`); a
+session's nodes (:mod:`astop_sim.trials.stress`), records the session (or each trial, with
+``--record trial``), and re-scores every valid trial from its bag, independently of the referee (:mod:`astop_sim.bag.check`); a
 trial scored otherwise is reported as wrongly scored (exit code 1).
 """
 
@@ -666,8 +666,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'tf on crazyswarm2)')
     parser.add_argument('--stress', action='store_true',
                         help='run beside CPU hogs and random SIGSTOP/SIGCONT pauses of the '
-                        'nodes, record the session and re-score every valid trial from its '
-                        'bag (pybullet only)')
+                        'nodes, record the session (unless --record trial) and re-score '
+                        'every valid trial from its bag (pybullet only)')
     parser.add_argument('--stress-hogs', type=int_arg(), default=CrossplayConfig.stress_hogs,
                         help='--stress: CPU hog processes (default: %(default)s)')
     parser.add_argument('--stress-pause', type=float_arg, default=CrossplayConfig.stress_pause,
