@@ -78,7 +78,8 @@ def test_sigterm_mid_trial_leaves_a_complete_bag_that_opens(session, tmp_path):
     session.group.start('recorder', [executable('astop_sim', 'recorder')] + ros_args(
         {'use_sim_time': True, 'output': str(bag), 'drones': ['cf0', 'cf1']}))
     _wait_log(session, 'recorder', 'recording ', 60)
-    session.referee(results, graph='fig3', trials=1)
+    # As the runner does: the announcement waits for the recorder's subscription too.
+    session.referee(results, graph='fig3', trials=1, trial_subscribers=3)
     _wait_log(session, 'referee', 'trial 0: announced', 90)
     _wait_log(session, 'cf1', 'trial 0:', 30)
     time.sleep(1.5)  # into the flight
