@@ -42,8 +42,9 @@ runner then exits with code 3 (:data:`EXIT_INVALID`).
 
 ``--stress`` runs the trials beside CPU hogs and random SIGSTOP/SIGCONT pauses of the
 session's nodes (:mod:`astop_sim.trials.stress`), records the session (or each trial, with
-``--record trial``), and re-scores every valid trial from its bag, independently of the referee (:mod:`astop_sim.bag.check`); a
-trial scored otherwise is reported as wrongly scored (exit code 1).
+``--record trial``), and re-scores every valid trial from its bag, independently of the
+referee (:mod:`astop_sim.bag.check`); a trial scored otherwise is reported as wrongly scored
+(exit code 1).
 """
 
 from __future__ import annotations
